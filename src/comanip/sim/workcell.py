@@ -678,6 +678,11 @@ class Workcell:
         self.grip_eq = np.array([model.equality(f"ply_grip_{k}").id
                                  for k in range(len(self.indices.grip))])
         self.hand_eq = np.array([model.equality(f"ply_{n}").id for n in (LEFT_HAND, RIGHT_HAND)])
+        # Membership of each equality in the holder groups (gripper, left hand, right hand),
+        # indexed by efc_id: a boolean gather over the few equality rows, no set search.
+        self._holder_eqs = np.zeros((3, model.neq), dtype=bool)
+        for group, ids in enumerate((self.grip_eq, self.hand_eq[:1], self.hand_eq[1:])):
+            self._holder_eqs[group, ids] = True
         self.mocap_ids = np.array([model.body_mocapid[model.body(n).id]
                                    for n in (LEFT_HAND, RIGHT_HAND)])
         self.grip_body_ids = np.array([model.body(n + HAND_GRIP_SUFFIX).id
@@ -738,22 +743,23 @@ class Workcell:
         """Contacts between the ply and the mold."""
         return self.ply_contacts([self.mold_geom])
 
-    def _eq_force(self, eq_ids: npt.NDArray[np.int_]) -> Array:
+    def _holder_force(self, group: int) -> Array:
+        # Valid after mj_step2 or mj_forward: mj_step1 lays out this step's constraint rows
+        # but their forces are solved only in mj_step2.
         d = self.data
-        n = d.nefc
-        rows = (d.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & np.isin(
-            d.efc_id[:n], eq_ids)
+        ne = d.ne  # equality rows come first in the constraint arrays
+        rows = self._holder_eqs[group][d.efc_id[:ne]]
         # Connect rows are the world x, y, z of (ply site - holder site); efc_force acts on the
         # ply site, so the holder feels minus it.
-        return -d.efc_force[:n][rows].reshape(-1, 3).sum(axis=0)
+        return -d.efc_force[:ne][rows].reshape(-1, 3).sum(axis=0)
 
     def gripper_force(self) -> Array:
         """Force [N] the ply exerts on the gripper (sum of its connect equalities), base frame."""
-        return self._eq_force(self.grip_eq)
+        return self._holder_force(0)
 
     def hand_forces(self) -> Array:
         """Forces [N] the ply exerts on the operator's (left, right) hands, shape (2, 3)."""
-        return np.stack([self._eq_force(self.hand_eq[i:i + 1]) for i in range(2)])
+        return np.stack([self._holder_force(1), self._holder_force(2)])
 
     def set_hand_positions(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None:
         """Aim the operator's hands (mocap) at base-frame positions [m]; the hands follow
