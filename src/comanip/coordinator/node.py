@@ -38,6 +38,9 @@ from comanip.robot.backend import GripperStatus, RobotState
 Array = NDArray[np.float64]
 
 
+# Joint error [rad] -> wanted joint speed [rad/s] of the friction feed-forward at rest: 5 mrad
+# (about 3 mm at the TCP) asks for 0.05 rad/s, three quarters of the friction.
+_FRICTION_PULL_IN_PER_S = 10.0
 # Dry friction of each joint [Nm] (the robot description's values), for the feed-forward.
 _JOINT_FRICTION = np.array(
     [link["joint"]["frictionloss_nm"] for link in fr3.PARAMETERS["links"] if "joint" in link]
@@ -458,8 +461,13 @@ class ControllerNode:
         wrench = np.zeros(6)
         wrench[:3] = imp.damping[:3] * velocity
         imp.apply_wrench(wrench)
-        # Friction feed-forward, limited to 0.1 Nm a tick so that it never steps.
-        target = _JOINT_FRICTION * np.tanh(ik.dq / 0.05)
+        # Friction feed-forward towards where the IK trajectory wants the joints to go (its
+        # velocity plus a pull-in of the joint error): moving, it cancels the drag; at rest
+        # it cancels the stiction that would otherwise hold the TCP a few cm short (F / K:
+        # 3 N against 50 N/m is 6 cm). Never more than each joint's own dry friction, and
+        # limited to 0.1 Nm a tick so that it never steps.
+        wanted = ik.dq + _FRICTION_PULL_IN_PER_S * (ik.q - state.q)
+        target = _JOINT_FRICTION * np.tanh(wanted / 0.05)
         ff = self.manager.feedforward
         ff += np.clip(target - ff, -0.1, 0.1)
 
