@@ -283,3 +283,24 @@ def test_gripper_commands_and_go_back() -> None:
     say(loop, node, "move left 10 cm")
     say(loop, node, "go back")
     assert np.linalg.norm(loop.state.tcp_position - start) < 0.003
+
+
+def test_wrist_following_ignores_lost_and_low_confidence_poses() -> None:
+    """The tracker's 'lost' poses repeat the last position; they must not keep the robot
+    following (the reference goes stale and holds, and the node says so)."""
+    loop, node = make_node()
+    say(loop, node, "activate compliance controller")
+    say(loop, node, "follow my hand")
+    start = loop.state.tcp_position.copy()
+    offset = np.array(node.cfg.wrist_offset_m)
+    _follow(loop, node, lambda t: start + [0.0, 0.05 * t, 0.0], 1.0)
+    held_at = loop.state.tcp_position.copy()
+    for i in range(1500):  # 1.5 s of lost poses far away, then of weak ones
+        if i % 33 == 0:
+            lost = i < 750
+            node.on_wrist_pose(WristPose(loop.time, start + offset + [0.0, 0.3, 0.0],
+                                         confidence=0.0 if lost else 0.2,
+                                         track_state="lost" if lost else "tracking"))
+        loop.tick()
+    assert "I can't see your hand, holding" in [r.text for r in node.replies]
+    assert np.linalg.norm(loop.state.tcp_position - held_at) < 0.01

@@ -60,6 +60,9 @@ class NodeConfig:
     wrist_max_hand_speed_mps: float = 3.0  # faster apparent motion is a false detection
     wrist_jump_margin_m: float = 0.05  # plus detection noise
     wrist_reacquire_frames: int = 5  # consistent detections needed to accept a new track
+    # Detections below this confidence, or marked lost by the tracker, are not followed (the
+    # paper: keypoint confidence >= 0.9 from YOLO; the tracker's own score is filtered).
+    wrist_min_confidence: float = 0.5
     wrist_filter_min_cutoff_hz: float = 1.0  # One Euro filter: jitter cutoff at rest
     wrist_filter_beta: float = 2.0  # ... and how fast the cutoff rises with speed [1/(m/s)]
     stiffness_filter: float = 0.9999  # reference filter parameter: ~0.1 s time constant
@@ -95,6 +98,9 @@ class NodeConfig:
             raise ConfigError(f"`stiffness_filter` must be in (0, 1], got {self.stiffness_filter}")
         if not 0.0 <= self.min_move_stiffness_level <= 1.0:
             raise ConfigError("`min_move_stiffness_level` must be in [0, 1]")
+        if not 0.0 <= self.wrist_min_confidence <= 1.0:
+            raise ConfigError(
+                f"`wrist_min_confidence` must be in [0, 1], got {self.wrist_min_confidence}")
         if self.wrist_reacquire_frames < 1:
             raise ConfigError("`wrist_reacquire_frames` must be >= 1")
 

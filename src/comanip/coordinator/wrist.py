@@ -79,7 +79,12 @@ class WristFollower:
         return step <= self.cfg.wrist_max_hand_speed_mps * dt + self.cfg.wrist_jump_margin_m
 
     def on_detection(self, pose: WristPose) -> None:
-        """Take a new detection (any rate); impossible ones are rejected and counted."""
+        """Take a new detection (any rate); impossible ones are rejected and counted.
+
+        A pose the tracker marks lost (it repeats the last position) or one below the
+        confidence threshold is ignored: the reference then goes stale and holds."""
+        if pose.track_state == "lost" or pose.confidence < self.cfg.wrist_min_confidence:
+            return
         if not np.all(np.isfinite(pose.position)):
             self.rejected += 1
             return
