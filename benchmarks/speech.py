@@ -1,0 +1,184 @@
+"""Speech benchmark: every command form, several voices, clean and in noise, plus chatter.
+
+The corpus is made at run time: every command form of the language with its slot values
+(and extra distances), spoken by espeak-ng voices and rates (and flite's when installed),
+in a quiet room (a realistic noise floor, not digital silence) and with pink noise at 20
+and 10 dB SNR; plus unrelated sentences that must not become commands. Each clip streams
+through the endpointer and the recogniser as a microphone would deliver it. Also timed:
+"stop" spoken while the simulated robot moves, to the robot decelerating.
+
+    .venv/bin/python benchmarks/speech.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import shutil
+import time
+import zlib
+
+import numpy as np
+
+from comanip.coordinator import numbers
+from comanip.coordinator.commands import StopCommand
+from comanip.coordinator.language import canonical_phrases
+from comanip.coordinator.parser import parse_command
+from comanip.perception.speech.asr import PocketsphinxRecogniser
+from comanip.perception.speech.audio import ArraySource, in_room, speech_bounds
+from comanip.perception.speech.gate import GateConfig, moves_robot
+from comanip.perception.speech.pipeline import SpeechPipeline
+from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
+
+UNRELATED = (
+    "the weather is nice today", "I had coffee this morning", "where are my keys",
+    "let's have lunch at noon", "can you hear me now", "this ply looks wrinkled",
+    "turn on the lights", "what time is it", "please pass me the scissors",
+    "the meeting starts at three", "I think we need more resin", "did you see the game",
+    "hold on a second", "that looks about right", "my hands are getting tired",
+    "let me check the drawing", "the mold is still warm", "we should take a break soon",
+    "how many plies are left", "nice work everyone", "is the oven ready yet",
+    "can you open the window", "I will be back in five minutes", "the tape is over there",
+    "who moved my gloves", "we are running late", "put the roller on the bench",
+    "this edge needs more pressure", "go and ask the supervisor", "the left side is fine",
+    "could you call me later", "thanks for the help", "it is getting cold in here",
+    "write that down please", "the batch number is wrong", "bring another sheet",
+    "I can't find the release film", "let's start again", "that was close", "good morning",
+)
+CONDITIONS: tuple[tuple[str, float | None], ...] = (("clean", None), ("20 dB", 20.0),
+                                                    ("10 dB", 10.0))
+
+
+def voices(quick: bool) -> list[Synthesiser]:
+    """espeak-ng voices, variants and rates; flite's voices when flite is installed."""
+    out: list[Synthesiser] = [EspeakSynthesiser(v, r) for v, r in (
+        ("en-us", 160), ("en-us+f3", 175), ("en-us+m3", 190), ("en-us+f4", 140),
+        ("en-gb", 150))]
+    if shutil.which("flite"):
+        out += [FliteSynthesiser(v) for v in ("slt", "rms")]
+    return out[::3] if quick else out
+
+
+def commands(quick: bool) -> list[str]:
+    """Every command form with its slot values, plus distances beyond the canonical one."""
+    rng = random.Random(7)
+    extra = []
+    for n in (1, 5, 12, 35, 50, 150, 250):
+        unit = rng.choice(("millimeters", "centimeters"))
+        direction = rng.choice(("up", "down", "left", "right", "forward", "backward"))
+        extra.append(f"move {direction} {numbers.number_to_words(n)} {unit}")
+    extra += ["move left half a meter", "go up two and a half centimeters",
+              "move forward a hundred and five millimeters"]
+    phrases = canonical_phrases() + extra
+    return phrases[::4] if quick else phrases
+
+
+def _hear(recogniser: PocketsphinxRecogniser, clip: np.ndarray) -> list:  # type: ignore[type-arg]
+    return list(SpeechPipeline(recogniser).run(ArraySource(clip).blocks()))
+
+
+def _rng(*key: object) -> np.random.Generator:
+    return np.random.default_rng(zlib.crc32(repr(key).encode()))
+
+
+def stop_reaction(recogniser: PocketsphinxRecogniser, synth: Synthesiser) -> float:
+    """End of a spoken "stop" to the moving simulated robot decelerating [s]."""
+    from comanip.coordinator.console import _session
+
+    loop, node = _session()
+    trace: list[tuple[float, float]] = []
+    loop.observers.append(lambda s, c: trace.append(
+        (s.t, float(np.linalg.norm(s.jacobian[:3] @ s.dq)))))
+    node.submit("go slower")
+    node.submit("move forward 30 centimeters")
+    loop.run_for(0.8)
+    raw = synth.synthesise("stop")
+    clip = in_room(raw, _rng("stop", synth.name), lead_s=0.3, tail_s=1.0)
+    t0 = loop.time
+    t_end = t0 + 0.3 + speech_bounds(raw)[1]
+    pipeline, block = SpeechPipeline(recogniser), 480
+    for i in range(0, clip.size, block):
+        loop.run_until(lambda i=i: loop.time >= t0 + (i + block) / 16000 - 1e-9, 1.0)
+        for h in pipeline.feed(clip[i : i + block]):
+            if isinstance(h.recognition.command, StopCommand):
+                loop.run_until(lambda h=h: loop.time >= t0 + h.ready_s - 1e-9, 1.0)
+                node.submit(h.recognition.command, source="voice")
+    loop.run_for(0.5)
+    t, v = np.array(trace).T
+    v_end = float(np.interp(t_end, t, v))
+    slowing = t[(t >= t_end) & (v < 0.9 * v_end)]
+    return float(slowing[0] - t_end) if slowing.size else float("nan")
+
+
+def main() -> None:
+    """Run the benchmark and print its tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a quarter of the commands, "
+                        "a third of the voices, half the unrelated sentences")
+    args = parser.parse_args()
+    wall0 = time.perf_counter()
+    recogniser = PocketsphinxRecogniser()
+    confirm = GateConfig().confirm_below
+    synths, phrases = voices(args.quick), commands(args.quick)
+    sentences = UNRELATED[::2] if args.quick else UNRELATED
+    print(f"{len(phrases)} commands and {len(sentences)} unrelated sentences x "
+          f"{len(synths)} voices ({', '.join(s.name for s in synths)}) x "
+          f"{len(CONDITIONS)} conditions")
+    rows: dict[str, dict[str, list[float]]] = {}
+    per_voice: dict[str, list[bool]] = {}
+    for synth in synths:
+        said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
+        for name, snr in CONDITIONS:
+            r = rows.setdefault(name, {k: [] for k in (
+                "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "latency_ms",
+                "end_to_result_s")})
+            for text in (*phrases, *sentences):
+                clip = in_room(said[text], _rng(text, synth.name, snr), snr)
+                heard = _hear(recogniser, clip)
+                accepted = [h for h in heard if not h.recognition.rejected]
+                end = 0.3 + speech_bounds(said[text])[1]
+                for h in heard:
+                    r["latency_ms"].append(h.recognition.latency_ms)
+                    r["end_to_result_s"].append(h.ready_s - end)
+                got = accepted[-1].recognition if accepted else None
+                if text in sentences:
+                    r["false_accept"].append(got is not None)
+                    continue
+                truth = parse_command(text)
+                exact = got is not None and got.command == truth
+                r["exact"].append(exact)
+                r["rejected"].append(got is None)
+                wrong = got is not None and not exact
+                r["wrong"].append(wrong)
+                r["wrong_unasked"].append(wrong and not (
+                    got is not None and got.command is not None and moves_robot(got.command)
+                    and got.confidence < confirm))
+                if name == "clean":
+                    per_voice.setdefault(synth.name, []).append(exact)
+        print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
+
+    def pct(xs: list[float]) -> str:
+        return f"{100 * float(np.mean(xs)):5.1f} %" if xs else "  n/a"
+
+    print("\n| condition | exact | rejected | wrong | wrong, not asked back | false accepts "
+          "| latency after endpoint [ms] median / p95 | end of speech -> result [ms] "
+          "median / p95 |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, r in rows.items():
+        lat, e2r = np.array(r["latency_ms"]), 1000 * np.array(r["end_to_result_s"])
+        print(f"| {name} | {pct(r['exact'])} | {pct(r['rejected'])} | {pct(r['wrong'])} "
+              f"| {pct(r['wrong_unasked'])} | {pct(r['false_accept'])} "
+              f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
+              f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} |")
+    print("\n| voice (clean) | exact |\n|---|---|")
+    for name, xs in per_voice.items():
+        print(f"| {name} | {pct(xs)} |")
+    reactions = [stop_reaction(recogniser, s) for s in synths]
+    print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
+          f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
+          f"over {len(reactions)} voices (target <= 300 ms)")
+    print(f"\nwall time {time.perf_counter() - wall0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,385 @@
+"""Recognisers: audio of one utterance -> Recognition (a command, an answer, or a rejection).
+
+The default is pocketsphinx with the command grammar. A grammar search maps any speech onto
+some sentence of the grammar, so every hypothesis is checked twice: it must be a whole
+sentence of the language (partial paths such as "move four" occur), and it must explain
+the audio nearly as well as a free phone loop does. The second check is the confidence: the
+grammar path's log-likelihood minus the phone loop's, per frame of speech, through a
+logistic; out-of-grammar speech fits the phone loop far better than any command. Words
+laid over noise (no voice in their span, or phones far longer than anyone speaks) score 0.
+
+Audio is fed while it arrives (`feed`), so at the end of speech only the last frames and
+the comparison remain: `latency_ms` is that remainder, measured on the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from comanip.coordinator.commands import Command
+from comanip.errors import ConfigError, MissingDependencyError
+from comanip.perception.speech.audio import SAMPLE_RATE, Samples, SpeechError, to_int16
+from comanip.perception.speech.grammar import (
+    ANSWERS,
+    PRONUNCIATIONS,
+    grammar_words,
+    interpret,
+    missing_words,
+)
+from comanip.perception.speech.grammar import speech_jsgf as _speech_jsgf
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """What a recogniser made of one utterance."""
+
+    text: str  # the hypothesis ("" when nothing was heard)
+    command: Command | None  # None when rejected or when the text is an answer
+    confidence: float  # 0..1
+    rejected: bool
+    latency_ms: float  # end of audio -> this result [ms, wall clock]
+    reason: str = ""  # why it was rejected
+    answer: bool | None = None  # yes/no to a confirmation question
+    wake: bool = False  # began with the wake word
+    audio_s: float = 0.0  # length of the utterance [s]
+    decode_ms: float = 0.0  # all the recogniser's work on the utterance [ms, wall clock]
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready dict: text, command (dict or None), confidence, rejected, latency_ms..."""
+        return {
+            "text": self.text,
+            "command": self.command.to_json() if self.command is not None else None,
+            "confidence": round(self.confidence, 3),
+            "rejected": self.rejected,
+            "latency_ms": round(self.latency_ms, 1),
+            "reason": self.reason,
+            "answer": self.answer,
+            "audio_s": round(self.audio_s, 3),
+            "decode_ms": round(self.decode_ms, 1),
+        }
+
+
+class Recogniser(Protocol):
+    """Streaming recognition of one utterance at a time."""
+
+    name: str
+
+    def start(self) -> None:
+        """Begin an utterance."""
+        ...
+
+    def feed(self, samples: Samples) -> None:
+        """Audio of the open utterance, as it arrives (16 kHz int16)."""
+        ...
+
+    def peek(self) -> Recognition | None:
+        """The best whole hypothesis so far, or None where the backend cannot tell yet."""
+        ...
+
+    def finish(self) -> Recognition:
+        """End the utterance and judge it."""
+        ...
+
+
+def recognise(recogniser: Recogniser, samples: ArrayLike, block_s: float = 0.03) -> Recognition:
+    """One utterance fed in blocks as if it streamed; latency_ms counts from its last sample."""
+    x = to_int16(np.asarray(samples))
+    block = max(1, round(block_s * SAMPLE_RATE))
+    recogniser.start()
+    for i in range(0, x.size, block):
+        recogniser.feed(x[i : i + block])
+    return recogniser.finish()
+
+
+def _judge(text: str, confidence: float, threshold: float, audio_s: float) -> Recognition:
+    """A hypothesis checked against the language and the confidence threshold."""
+    if not text:
+        return Recognition("", None, confidence, True, 0.0, "heard nothing", audio_s=audio_s)
+    meaning = interpret(text)
+    reason = ""
+    if meaning.command is None and meaning.answer is None:
+        reason = f"not a command: {meaning.error}"
+    elif confidence < threshold:
+        reason = f"not sure enough: confidence {confidence:.2f} < {threshold:.2f}"
+    return Recognition(text, None if reason else meaning.command, confidence, bool(reason), 0.0,
+                       reason, None if reason else meaning.answer, meaning.wake, audio_s)
+
+
+# --- pocketsphinx ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PocketsphinxConfig:
+    """Settings of the pocketsphinx recogniser (defaults measured on synthetic speech)."""
+
+    # Pruning: pocketsphinx's defaults (1e-48) prune the grammar's final states on
+    # accented or fast speech, and then nothing is recognised at all.
+    beam: float = 1e-80
+    word_beam: float = 1e-60
+    # Confidence = logistic((llr - llr_center) / llr_scale), llr = (grammar minus phone loop
+    # log-likelihood + utterance_bonus) per frame of speech [log base 1.0001]. The bonus
+    # offsets the grammar path's fixed entry and exit costs, which otherwise sink short
+    # commands. Set on 3 voices x (56 commands + 40 unrelated sentences) streamed through
+    # the endpointer: at 0.5, 85 % of the commands come out exact and 6 % of the unrelated
+    # sentences are accepted (with the centre at 3: 89 % and 27 %).
+    utterance_bonus: float = 3000.0
+    llr_center: float = 10.0
+    llr_scale: float = 6.0
+    min_voiced: float = 0.3  # fraction of the words' span the voice detector must call speech
+    max_phone_s: float = 0.3  # longest mean phone of a word [s] (slow speech: about 0.12 s)
+    reject_below: float = 0.5
+    # Starting cepstral mean: pocketsphinx's "40,3,-1" is far from speech at a normal level
+    # (c0 about 48, measured over espeak-ng and flite voices), and the first utterances
+    # were then rejected; the live mean adapts from here to the real channel.
+    cmn_init: str = "48.1,-1.5,0.0,6.8,-5.1,0.9,-2.4,-5.8,-3.7,-2.0,2.9,0.9,0.0"
+    model_dir: str | None = None  # None: the English model in pocketsphinx's wheel
+
+    def __post_init__(self) -> None:
+        for name in ("beam", "word_beam"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ConfigError(f"pocketsphinx `{name}` must be in (0, 1)")
+        if self.llr_scale <= 0.0:
+            raise ConfigError("pocketsphinx `llr_scale` must be > 0")
+        if not 0.0 <= self.reject_below <= 1.0:
+            raise ConfigError("pocketsphinx `reject_below` must be in [0, 1]")
+
+
+def _pocketsphinx() -> Any:
+    try:
+        import pocketsphinx
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError(
+            "pocketsphinx is not installed: pip install 'comanip[speech]'") from exc
+    return pocketsphinx
+
+
+class PocketsphinxRecogniser:
+    """pocketsphinx with the command grammar, plus a phone-loop pass for the confidence."""
+
+    name = "pocketsphinx"
+
+    def __init__(self, config: PocketsphinxConfig | None = None) -> None:
+        ps = _pocketsphinx()
+        self.cfg = cfg = config or PocketsphinxConfig()
+        root = Path(cfg.model_dir) if cfg.model_dir else Path(ps.get_model_path()) / "en-us"
+        common: dict[str, Any] = dict(
+            hmm=str(root / "en-us"), dict=str(root / "cmudict-en-us.dict"), lm=None,
+            samprate=SAMPLE_RATE, loglevel="FATAL", bestpath=False, cmninit=cfg.cmn_init)
+        try:
+            self._grammar = ps.Decoder(beam=cfg.beam, pbeam=cfg.beam, wbeam=cfg.word_beam,
+                                       **common)
+            self._phones = ps.Decoder(allphone=str(root / "en-us-phone.lm.bin"), **common)
+        except (RuntimeError, ValueError) as exc:
+            raise SpeechError(f"cannot load the pocketsphinx model from {root}: {exc}") from exc
+        jsgf = _speech_jsgf()
+        unknown = missing_words(grammar_words(jsgf), self._grammar.lookup_word)
+        if unknown:
+            raise SpeechError(f"words of the grammar missing from the dictionary: {unknown}")
+        for word, phones in PRONUNCIATIONS:
+            self._grammar.add_word(word, phones, False)
+        self._grammar.add_jsgf_string("commands", jsgf)
+        self._grammar.activate_search("commands")
+        self._cmn = (self._grammar.get_cmn(), self._phones.get_cmn())
+        self._vad = ps.Vad(ps.Vad.STRICT, SAMPLE_RATE, 0.03)
+        self._vad_frame = self._vad.frame_bytes // 2
+        self._voiced: list[bool] = []  # per 30 ms frame of the utterance
+        self._rest = np.zeros(0, dtype=np.int16)
+        self._samples = 0
+        self._work_s = 0.0
+        self._open = False
+
+    def reset(self) -> None:
+        """Forget what was learned about the channel (cepstral mean): runs become repeatable."""
+        self._grammar.set_cmn(self._cmn[0])
+        self._phones.set_cmn(self._cmn[1])
+
+    def start(self) -> None:
+        """Begin an utterance."""
+        if self._open:
+            self._grammar.end_utt()
+            self._phones.end_utt()
+        self._grammar.start_utt()
+        self._phones.start_utt()
+        self._samples, self._work_s, self._open = 0, 0.0, True
+        self._voiced, self._rest = [], np.zeros(0, dtype=np.int16)
+
+    def feed(self, samples: Samples) -> None:
+        """Decode audio of the open utterance as it arrives."""
+        t0 = time.perf_counter()
+        x = to_int16(np.asarray(samples))
+        if not x.size:
+            return
+        data = x.tobytes()
+        self._grammar.process_raw(data)
+        self._phones.process_raw(data)
+        self._samples += x.size
+        x = np.concatenate([self._rest, x])
+        n = x.size // self._vad_frame * self._vad_frame
+        self._voiced += [self._vad.is_speech(f.tobytes())
+                         for f in x[:n].reshape(-1, self._vad_frame)]
+        self._rest = x[n:]
+        self._work_s += time.perf_counter() - t0
+
+    def _confidence(self) -> tuple[str, float]:
+        """The grammar's hypothesis and its confidence against the phone loop."""
+        hyp, phones = self._grammar.hyp(), self._phones.hyp()
+        if hyp is None or not hyp.hypstr or phones is None:
+            return "", 0.0
+        words = [s for s in self._grammar.seg() if not s.word.startswith(("<", "[", "("))]
+        speech = sum(s.end_frame - s.start_frame + 1 for s in words)
+        if hyp.score <= 0.0 or phones.score <= 0.0 or speech <= 0:
+            return hyp.hypstr, 0.0  # a score too small to represent: nothing like speech
+        # Words found where the voice activity detector heard no voice, or drawn out far
+        # beyond any speaking rate, are noise.
+        span = self._voiced[words[0].start_frame // 3 : words[-1].end_frame // 3 + 1]
+        if not span or sum(span) < self.cfg.min_voiced * len(span):
+            return hyp.hypstr, 0.0
+        for w in words:
+            n_phones = len((self._grammar.lookup_word(w.word.split("(")[0]) or "x").split())
+            if w.end_frame - w.start_frame + 1 > self.cfg.max_phone_s * 100 * n_phones:
+                return hyp.hypstr, 0.0
+        log = self._grammar.logmath.log  # scores come as base**score: back to the log domain
+        llr = (log(hyp.score) - log(phones.score) + self.cfg.utterance_bonus) / speech
+        z = (llr - self.cfg.llr_center) / self.cfg.llr_scale
+        return hyp.hypstr, 1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0)))
+
+    def peek(self) -> Recognition | None:
+        """The best whole sentence so far (for acting on "stop" before the endpointer closes)."""
+        if not self._open:
+            return None
+        t0 = time.perf_counter()
+        text, confidence = self._confidence()
+        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
+        ms = 1000 * (time.perf_counter() - t0)
+        return _with_times(rec, ms, ms)
+
+    def finish(self) -> Recognition:
+        """End the utterance; judge its hypothesis."""
+        t0 = time.perf_counter()
+        if not self._open:
+            self.start()
+        self._grammar.end_utt()
+        self._phones.end_utt()
+        self._open = False
+        text, confidence = self._confidence()
+        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
+        latency = time.perf_counter() - t0
+        return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
+
+
+def _with_times(rec: Recognition, latency_ms: float, decode_ms: float) -> Recognition:
+    return replace(rec, latency_ms=latency_ms, decode_ms=decode_ms)
+
+
+# --- faster-whisper (optional) -------------------------------------------------------------------
+
+
+def _words_distance(a: Sequence[str], b: Sequence[str]) -> int:
+    """Word-level edit distance."""
+    row = list(range(len(b) + 1))
+    for i, wa in enumerate(a, start=1):
+        prev, row[0] = row[0], i
+        for j, wb in enumerate(b, start=1):
+            prev, row[j] = row[j], min(row[j] + 1, row[j - 1] + 1, prev + (wa != wb))
+    return row[-1]
+
+
+def snap(text: str, phrases: Sequence[str], max_distance: float = 0.34) -> tuple[str, float]:
+    """The phrase nearest text in words and the distance per word; ("", d) when too far."""
+    words = re.findall(r"[a-z0-9]+", text.lower())
+    best, dist = "", math.inf
+    for phrase in phrases:
+        d = _words_distance(words, phrase.split()) / max(len(words), len(phrase.split()), 1)
+        if d < dist:
+            best, dist = phrase, d
+    return (best if dist <= max_distance else ""), dist
+
+
+@dataclass(frozen=True)
+class WhisperConfig:
+    """faster-whisper on a CTranslate2 model directory the user provides (nothing downloads)."""
+
+    model_dir: str
+    beam_size: int = 5
+    reject_below: float = 0.5
+    max_no_speech: float = 0.6  # whisper's own no-speech probability above which it's noise
+    logprob_scale: float = 2.0  # confidence = exp(avg_logprob / scale) * (1 - snap distance)
+    compute_type: str = "int8"
+
+
+class WhisperRecogniser:
+    """faster-whisper, prompted with the command list; its text is snapped to a command."""
+
+    name = "whisper"
+
+    def __init__(self, config: WhisperConfig) -> None:
+        from comanip.coordinator.language import canonical_phrases
+
+        model = Path(config.model_dir)
+        if not (model / "model.bin").is_file():
+            raise SpeechError(
+                f"{model} is not a CTranslate2 Whisper model directory (no model.bin); "
+                "give the folder of e.g. a converted tiny.en")
+        try:
+            from faster_whisper import WhisperModel
+        except ModuleNotFoundError as exc:
+            raise MissingDependencyError(
+                "faster-whisper is not installed: pip install 'comanip[whisper]'") from exc
+        self.cfg = config
+        self._model = WhisperModel(str(model), device="cpu", compute_type=config.compute_type)
+        self._phrases = [*canonical_phrases(), *ANSWERS]
+        # Whisper keeps only the last 224 prompt tokens: one phrase per command form, the
+        # slot values left to the audio.
+        self._prompt = ", ".join(dict.fromkeys(
+            " ".join(p.split()[:3]) for p in canonical_phrases())) + "."
+        self._parts: list[Samples] = []
+
+    def start(self) -> None:
+        """Begin an utterance."""
+        self._parts = []
+
+    def feed(self, samples: Samples) -> None:
+        """Collect audio (whisper decodes whole utterances)."""
+        self._parts.append(to_int16(np.asarray(samples)))
+
+    def peek(self) -> Recognition | None:
+        """Whisper cannot tell before the end."""
+        return None
+
+    def finish(self) -> Recognition:
+        """Transcribe, snap to the language, judge."""
+        t0 = time.perf_counter()
+        x = np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
+        audio_s = x.size / SAMPLE_RATE
+        segments, _info = self._model.transcribe(
+            x.astype(np.float32) / 32768.0, language="en", beam_size=self.cfg.beam_size,
+            initial_prompt=self._prompt, condition_on_previous_text=False,
+            without_timestamps=True, vad_filter=False)
+        segments = list(segments)
+        raw = " ".join(s.text.strip() for s in segments).strip()
+        no_speech = max((s.no_speech_prob for s in segments), default=1.0)
+        logprob = min((s.avg_logprob for s in segments), default=-math.inf)
+        text, dist = raw.lower().strip(" .,!?"), 0.0
+        meaning = interpret(text)
+        if meaning.command is None and meaning.answer is None:
+            text, dist = snap(raw, self._phrases)
+        if no_speech > self.cfg.max_no_speech:
+            confidence = 0.0
+        else:  # whisper's mean token log-probability, discounted by how far it was snapped
+            confidence = math.exp(logprob / self.cfg.logprob_scale) * (1.0 - dist)
+        if text:
+            rec = _judge(text, confidence, self.cfg.reject_below, audio_s)
+        else:
+            why = f"not a command: {raw!r} is near no command" if raw else "heard nothing"
+            rec = Recognition(raw, None, confidence, True, 0.0, why, audio_s=audio_s)
+        ms = 1000 * (time.perf_counter() - t0)
+        return _with_times(rec, ms, ms)

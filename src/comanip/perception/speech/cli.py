@@ -1,0 +1,188 @@
+"""`comanip speech recognize|say` and `comanip listen` (microphone -> simulated robot)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from comanip.errors import ComanipError
+
+
+def _recogniser(args: argparse.Namespace) -> Any:
+    from comanip.perception.speech.asr import (
+        PocketsphinxRecogniser,
+        WhisperConfig,
+        WhisperRecogniser,
+    )
+
+    if args.backend == "whisper":
+        if not args.whisper_model:
+            raise ComanipError("--backend whisper needs --whisper-model DIR (a CTranslate2 model)")
+        return WhisperRecogniser(WhisperConfig(args.whisper_model))
+    return PocketsphinxRecogniser()
+
+
+def _line(path: str, rec: Any, as_json: bool) -> str:
+    if as_json:
+        return json.dumps(rec.to_json())
+    verdict = f"rejected ({rec.reason})" if rec.rejected else (
+        f"answer {'yes' if rec.answer else 'no'}" if rec.command is None
+        else rec.command.describe())
+    return (f"{path}: {rec.text!r} -> {verdict}; confidence {rec.confidence:.2f}, "
+            f"{rec.latency_ms:.1f} ms after the end of the audio")
+
+
+def _recognize(args: argparse.Namespace) -> int:
+    """Handler of `speech recognize`: exit 0 when a command was accepted (always for --file)."""
+    from comanip.perception.speech.asr import recognise
+    from comanip.perception.speech.audio import read_wav
+
+    try:
+        if args.file is not None:
+            text = sys.stdin.read() if str(args.file) == "-" else Path(args.file).read_text()
+            paths = [p.strip() for p in text.splitlines() if p.strip()]
+        else:
+            paths = [args.wav]
+        recogniser = _recogniser(args)
+        rejected = False
+        for path in paths:
+            rec = recognise(recogniser, read_wav(path))
+            rejected = rec.rejected
+            print(_line(path, rec, args.json), flush=True)
+    except (ComanipError, OSError) as exc:
+        print(json.dumps({"error": str(exc)}) if args.json else f"comanip speech: {exc}",
+              file=sys.stdout if args.json else sys.stderr)
+        return 2
+    return 0 if args.file is not None or not rejected else 1
+
+
+def _say(args: argparse.Namespace) -> int:
+    """Handler of `speech say`: speak, or write a WAV."""
+    from comanip.perception.speech.audio import write_wav
+    from comanip.perception.speech.tts import SoundDevicePlayer, synthesiser
+
+    try:
+        samples = synthesiser(args.voice).synthesise(args.text)
+        if args.out is None:
+            try:
+                SoundDevicePlayer().play(samples, 16000)
+                return 0
+            except ComanipError as exc:
+                args.out = "speech.wav"
+                print(f"comanip speech say: no sound device ({exc}); writing {args.out}",
+                      file=sys.stderr)
+        write_wav(args.out, samples)
+    except (ComanipError, OSError) as exc:
+        print(f"comanip speech say: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.out}: {samples.size / 16000:.2f} s")
+    return 0
+
+
+def _listen(args: argparse.Namespace) -> int:
+    """Handler of `listen`: microphone -> gate -> controller node on the simulated FR3."""
+    from comanip.perception.speech.audio import MicrophoneSource
+    from comanip.perception.speech.gate import CommandGate, GateConfig
+    from comanip.perception.speech.pipeline import SpeechPipeline
+    from comanip.perception.speech.tts import TtsNode, default_player, synthesiser
+
+    try:
+        mic = MicrophoneSource(args.device)
+        gate_cfg = GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word,
+                              push_to_talk=args.push_to_talk)
+        pipeline = SpeechPipeline(_recogniser(args))
+        player, where = default_player(args.replies_wav)
+        tts = TtsNode(synthesiser(args.voice), player)
+    except ComanipError as exc:
+        print(f"comanip listen: {exc}", file=sys.stderr)
+        return 2
+    from comanip.coordinator.console import _session
+
+    loop, node = _session()
+    node.subscribers.append(tts.on_reply)
+    node.subscribers.append(lambda r: print(f"  [{r.t:7.2f} s] robot ({r.kind.value}): {r.text}"))
+    gate = CommandGate(lambda c: node.submit(c, source="voice"), tts.say, gate_cfg)
+    heard: queue.Queue[Any] = queue.Queue()
+
+    def hear() -> None:
+        for h in pipeline.run(mic.blocks()):
+            heard.put(h)
+
+    threading.Thread(target=hear, name="microphone", daemon=True).start()
+    if args.push_to_talk:
+        threading.Thread(target=_talk_key, args=(gate,), daemon=True).start()
+    print(f"comanip listen: microphone {mic.name!r}, replies to the {where}; "
+          f"say e.g. 'move up' or 'stop' (Ctrl+C to leave). Robot: simulated FR3.")
+    wall0, sim0 = time.monotonic(), loop.time
+    try:
+        while True:
+            while not heard.empty():
+                h = heard.get()
+                outcome = gate.hear(h.recognition, loop.time)
+                print(f"  heard {h.recognition.text or '(nothing)'!r}: {outcome.action.value}"
+                      f" (confidence {h.recognition.confidence:.2f}) {outcome.note}")
+            loop.run_for(0.01)
+            # The simulated robot runs on the wall clock here: a person is talking to it.
+            time.sleep(max(0.0, (loop.time - sim0) - (time.monotonic() - wall0)))
+    except KeyboardInterrupt:
+        print()
+    finally:
+        mic.close()
+        tts.close(5.0)
+    return 0
+
+
+def _talk_key(gate: Any) -> None:
+    """Enter toggles the push-to-talk key (a terminal has no key-up events)."""
+    print("push to talk: press Enter to talk, Enter again to stop")
+    for _line_in in sys.stdin:
+        gate.set_talking(not gate.talking)
+        print("  talking" if gate.talking else "  not talking")
+
+
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("pocketsphinx", "whisper"), default="pocketsphinx")
+    p.add_argument("--whisper-model", metavar="DIR",
+                   help="faster-whisper: a CTranslate2 model directory (e.g. tiny.en)")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add `speech` (recognize, say) and `listen`."""
+    speech = subparsers.add_parser("speech", help="offline speech recognition and synthesis")
+    actions = speech.add_subparsers(dest="speech_action", metavar="ACTION", required=True)
+
+    rec = actions.add_parser("recognize", help="recognise a command in WAV file(s)")
+    source = rec.add_mutually_exclusive_group(required=True)
+    source.add_argument("wav", nargs="?", metavar="FILE.wav", help="one utterance, 16-bit PCM")
+    source.add_argument("--file", metavar="LIST", help="one WAV path per line ('-': stdin)")
+    rec.add_argument("--json", action="store_true", help="one JSON object per file")
+    _backend_args(rec)
+    rec.set_defaults(func=_recognize)
+
+    say = actions.add_parser("say", help="speak a text (or write it to a WAV)")
+    say.add_argument("text")
+    say.add_argument("--out", metavar="FILE.wav", help="write a WAV instead of playing")
+    say.add_argument("--voice", default="espeak:en-us@160",
+                     help="espeak:VOICE@WPM, flite:VOICE@WPM or piper:MODEL.onnx")
+    say.set_defaults(func=_say)
+
+    listen = subparsers.add_parser(
+        "listen", help="talk to the controller node on the simulated FR3 (microphone)")
+    listen.add_argument("--device", help="input device (index or name; default: the default)")
+    listen.add_argument("--voice", default="espeak:en-us@160", help="voice of the replies")
+    listen.add_argument("--confirm-below", type=float, default=0.8,
+                        help="ask back motion commands heard with less confidence (0..1)")
+    listen.add_argument("--wake-word", action="store_true",
+                        help="commands must start with 'robot' ('stop' never needs it)")
+    listen.add_argument("--push-to-talk", action="store_true",
+                        help="commands count only while talking is on (Enter toggles)")
+    listen.add_argument("--replies-wav", default="replies", metavar="DIR",
+                        help="where replies go as WAV files when there is no speaker")
+    _backend_args(listen)
+    listen.set_defaults(func=_listen)

@@ -1,0 +1,147 @@
+"""Between the recogniser and the controller node: what a recognition is allowed to do.
+
+- "stop" is acted on at once, whatever the confidence, wake word, push-to-talk or listening
+  state (stopping is always safe).
+- A motion command heard with a confidence below `confirm_below` is not sent: the robot asks
+  "did you say ...?" and sends it on "yes" / "confirm" or when the same command is said
+  again; "no" / "cancel", another command or the timeout drop it.
+- Optionally a command must begin with the wake word ("robot ...") or be said while the
+  push-to-talk key is held. STOP LISTENING closes the gate to everything but "stop" and
+  START LISTENING.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from comanip.coordinator import commands as c
+from comanip.coordinator.parser import tokenize
+from comanip.errors import ConfigError
+from comanip.perception.speech.asr import Recognition
+from comanip.perception.speech.grammar import WAKE_WORD
+
+_MOTIONS = (c.MoveCommand, c.HomeCommand, c.CloseToPickCommand, c.ApproachCommand,
+            c.GoBackCommand, c.PickPlyCommand)
+
+
+def moves_robot(command: c.Command) -> bool:
+    """Whether a command sets the arm in motion (and so is worth a confirmation)."""
+    if isinstance(command, c.WristFollowingCommand):
+        return command.enabled
+    return isinstance(command, _MOTIONS)
+
+
+@dataclass(frozen=True)
+class GateConfig:
+    """The gate's policy."""
+
+    confirm_below: float = 0.8  # motion commands under this confidence are asked back
+    confirm_timeout_s: float = 10.0  # a question not answered by then is dropped
+    wake_word: bool = False  # commands must start with WAKE_WORD ("stop" never needs it)
+    push_to_talk: bool = False  # commands count only while the talk key is held
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.confirm_below <= 1.0:
+            raise ConfigError(f"gate `confirm_below` must be in [0, 1], got {self.confirm_below}")
+        if not self.confirm_timeout_s > 0.0:
+            raise ConfigError(
+                f"gate `confirm_timeout_s` must be > 0 s, got {self.confirm_timeout_s}")
+
+
+class Action(enum.StrEnum):
+    """What the gate did with a recognition."""
+
+    SUBMITTED = "submitted"  # sent to the controller node
+    ASKED = "asked"  # held back; a confirmation question was spoken
+    CONFIRMED = "confirmed"  # a held-back command was confirmed and sent
+    CANCELLED = "cancelled"  # a held-back command was refused by "no"
+    IGNORED = "ignored"  # gate closed, or an answer with no question
+    REJECTED = "rejected"  # the recogniser rejected it
+
+
+@dataclass(frozen=True)
+class GateOutcome:
+    """The gate's decision on one recognition."""
+
+    action: Action
+    command: c.Command | None = None
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class _Question:
+    command: c.Command
+    heard: str
+    asked_t: float
+
+
+class CommandGate:
+    """Decides, per recognition, whether to submit, ask back or ignore."""
+
+    def __init__(self, submit: Callable[[c.Command], None], say: Callable[[str, bool], None],
+                 config: GateConfig | None = None) -> None:
+        self.submit, self.say = submit, say
+        self.cfg = config or GateConfig()
+        self.listening = True
+        self.talking = False
+        self.question: _Question | None = None
+
+    def set_talking(self, pressed: bool) -> None:
+        """The push-to-talk key went down (True) or up (False)."""
+        self.talking = pressed
+
+    def hear(self, rec: Recognition, t: float) -> GateOutcome:
+        """Act on one recognition heard at time t [s]."""
+        if self.question is not None and t - self.question.asked_t > self.cfg.confirm_timeout_s:
+            self.question = None
+        if rec.rejected:
+            return GateOutcome(Action.REJECTED, note=rec.reason)
+        command = rec.command
+        if isinstance(command, c.StopCommand):
+            self.question = None
+            self.submit(command)
+            return GateOutcome(Action.SUBMITTED, command)
+        closed = self._closed(rec)
+        if closed:
+            return GateOutcome(Action.IGNORED, command, closed)
+        if isinstance(command, c.ListeningCommand):
+            self.listening, self.question = command.enabled, None
+            self.submit(command)
+            return GateOutcome(Action.SUBMITTED, command)
+        if not self.listening:
+            return GateOutcome(Action.IGNORED, command, "not listening")
+        if rec.answer is not None or (self.question and command == self.question.command):
+            return self._answer(rec)
+        assert command is not None  # not rejected and not an answer
+        if moves_robot(command) and rec.confidence < self.cfg.confirm_below:
+            heard = " ".join(w for w in tokenize(rec.text) if w != WAKE_WORD)
+            self.question = _Question(command, heard, t)
+            self.say(f"did you say {heard}? say yes to confirm", False)
+            return GateOutcome(Action.ASKED, command, f"confidence {rec.confidence:.2f}")
+        self.question = None
+        self.submit(command)
+        return GateOutcome(Action.SUBMITTED, command)
+
+    def _closed(self, rec: Recognition) -> str:
+        """Why the gate is closed to this recognition ("" when open)."""
+        if self.cfg.push_to_talk and not self.talking:
+            return "the talk key was not pressed"
+        if self.cfg.wake_word and rec.answer is None and not rec.wake:
+            return f"no wake word: say {WAKE_WORD!r} first"
+        return ""
+
+    def _answer(self, rec: Recognition) -> GateOutcome:
+        """A yes/no, or the same command again, to the pending question."""
+        question = self.question
+        if question is None:
+            return GateOutcome(Action.IGNORED, note="no question to answer")
+        if rec.answer is not None and rec.confidence < self.cfg.confirm_below:
+            return GateOutcome(Action.IGNORED, question.command, "not sure of the answer")
+        self.question = None
+        if rec.answer is False:
+            self.say("cancelled", False)
+            return GateOutcome(Action.CANCELLED, question.command)
+        self.submit(question.command)
+        return GateOutcome(Action.CONFIRMED, question.command)

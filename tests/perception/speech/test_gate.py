@@ -1,0 +1,119 @@
+"""The gate between recogniser and controller node: confirmation, stop, wake word, listening."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from comanip.coordinator import commands as c
+from comanip.coordinator.parser import parse_command
+from comanip.errors import ConfigError
+from comanip.perception.speech.asr import Recognition, recognise
+from comanip.perception.speech.gate import Action, CommandGate, GateConfig, moves_robot
+
+
+def _heard(text: str, confidence: float) -> Recognition:
+    """A recognition as the recogniser reports one (for the gate's own rules)."""
+    from comanip.perception.speech.grammar import interpret
+
+    m = interpret(text)
+    return Recognition(text, m.command, confidence, False, 5.0, answer=m.answer, wake=m.wake)
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.sent: list[c.Command] = []
+        self.said: list[str] = []
+
+    def gate(self, **cfg: object) -> CommandGate:
+        return CommandGate(self.sent.append, lambda text, urgent: self.said.append(text),
+                           GateConfig(**cfg))  # type: ignore[arg-type]
+
+
+def test_low_confidence_motion_is_asked_back_and_sent_on_yes() -> None:
+    log = _Log()
+    gate = log.gate(confirm_below=0.8)
+    assert gate.hear(_heard("move twenty centimeters left", 0.6), 1.0).action is Action.ASKED
+    assert log.sent == [] and log.said == ["did you say move twenty centimeters left? "
+                                           "say yes to confirm"]
+    assert gate.hear(_heard("yes", 0.95), 3.0).action is Action.CONFIRMED
+    assert log.sent == [parse_command("move 20 cm left")]
+
+
+def test_a_repeat_confirms_no_cancels_and_a_question_expires() -> None:
+    log = _Log()
+    gate = log.gate(confirm_below=0.8, confirm_timeout_s=5.0)
+    gate.hear(_heard("move up", 0.6), 0.0)
+    assert gate.hear(_heard("move up", 0.55), 2.0).action is Action.CONFIRMED
+    gate.hear(_heard("move up", 0.6), 10.0)
+    assert gate.hear(_heard("no", 0.9), 11.0).action is Action.CANCELLED
+    gate.hear(_heard("move up", 0.6), 20.0)
+    assert gate.hear(_heard("yes", 0.9), 25.5).action is Action.IGNORED  # 5.5 s > timeout
+    assert log.sent == [parse_command("move up")]
+    assert log.said[-2:] == ["cancelled", "did you say move up? say yes to confirm"]
+
+
+def test_confident_motion_and_non_motion_go_straight_through() -> None:
+    log = _Log()
+    gate = log.gate(confirm_below=0.8)
+    assert gate.hear(_heard("move up", 0.9), 0.0).action is Action.SUBMITTED
+    assert gate.hear(_heard("status", 0.55), 0.0).action is Action.SUBMITTED
+    assert gate.hear(_heard("yes", 0.99), 0.0).action is Action.IGNORED  # nothing was asked
+    assert log.sent == [parse_command("move up"), c.StatusCommand()]
+
+
+def test_stop_always_passes() -> None:
+    log = _Log()
+    gate = log.gate(wake_word=True, push_to_talk=True)
+    gate.listening = False
+    assert gate.hear(_heard("stop", 0.51), 0.0).action is Action.SUBMITTED
+    assert gate.hear(_heard("move up", 0.99), 0.0).action is Action.IGNORED
+    assert log.sent == [c.StopCommand()]
+
+
+def test_wake_word_push_to_talk_and_listening() -> None:
+    log = _Log()
+    gate = log.gate(wake_word=True)
+    assert gate.hear(_heard("move up", 0.95), 0.0).note == "no wake word: say 'robot' first"
+    assert gate.hear(_heard("robot move up", 0.95), 0.0).action is Action.SUBMITTED
+    ptt = log.gate(push_to_talk=True)
+    assert ptt.hear(_heard("status", 0.9), 0.0).action is Action.IGNORED
+    ptt.set_talking(True)
+    assert ptt.hear(_heard("status", 0.9), 0.0).action is Action.SUBMITTED
+    quiet = log.gate()
+    assert quiet.hear(_heard("stop listening", 0.9), 0.0).action is Action.SUBMITTED
+    assert quiet.hear(_heard("move up", 0.99), 0.0).note == "not listening"
+    assert quiet.hear(_heard("start listening", 0.9), 0.0).action is Action.SUBMITTED
+    assert quiet.hear(_heard("move up", 0.99), 0.0).action is Action.SUBMITTED
+
+
+def test_rejections_and_config_errors() -> None:
+    log = _Log()
+    rejected = Recognition("move four", None, 0.9, True, 1.0, "not a command")
+    assert log.gate().hear(rejected, 0.0).action is Action.REJECTED and log.sent == []
+    with pytest.raises(ConfigError, match="confirm_below"):
+        GateConfig(confirm_below=1.5)
+    assert moves_robot(parse_command("follow my hand"))
+    assert not moves_robot(parse_command("stop following"))
+    assert not moves_robot(parse_command("open the gripper"))
+
+
+def test_spoken_motion_waits_for_a_spoken_yes(clip, recogniser) -> None:
+    """Real audio on the simulated robot: asked back, nothing moves until "yes"."""
+    from comanip.coordinator.console import _session
+
+    loop, node = _session()
+    said: list[str] = []
+    gate = CommandGate(lambda cmd: node.submit(cmd, source="voice"),
+                       lambda text, urgent: said.append(text), GateConfig(confirm_below=0.999))
+    start = loop.state.tcp_position.copy()
+    rec = recognise(recogniser, clip("move up"))
+    assert rec.command == parse_command("move up") and rec.confidence < 0.999
+    assert gate.hear(rec, loop.time).action is Action.ASKED
+    assert said == ["did you say move up? say yes to confirm"]
+    loop.run_for(1.0)
+    assert float(np.linalg.norm(loop.state.tcp_position - start)) < 1e-3  # not moved
+    assert gate.hear(recognise(recogniser, clip("yes")), loop.time).action is Action.CONFIRMED
+    loop.run_until(lambda: not node.busy, 10.0)
+    rise = float(loop.state.tcp_position[2] - start[2])
+    assert 0.08 <= rise <= 0.11  # the default 10 cm step

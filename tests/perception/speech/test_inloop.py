@@ -1,0 +1,53 @@
+"""Speech in the loop: the simulated operator's words as audio through the real recogniser."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from comanip.coordinator.parser import parse_command
+from comanip.perception.speech.audio import ArraySource, noise_floor, speech_bounds, to_int16
+from comanip.perception.speech.inloop import AudioSpeech, Said, VoiceConfig
+from comanip.perception.speech.pipeline import SpeechPipeline
+from comanip.perception.speech.tts import EspeakSynthesiser
+
+
+def test_a_command_reaches_the_node_after_speaking_and_recognising(recogniser) -> None:
+    from comanip.coordinator.console import _session
+
+    _loop, node = _session()
+    log: list[tuple[float, str]] = []
+    audio = AudioSpeech(VoiceConfig(), seed=0, recogniser=recogniser)
+    (t_heard, payload), = audio.utter(10.0, "move up")
+    start, end = speech_bounds(EspeakSynthesiser().synthesise("move up"))
+    delay = t_heard - (10.0 + end - start)  # after the end of speech
+    assert 0.1 <= delay <= 0.45  # the endpointer's decision + the recogniser's latency
+    reply = audio.deliver(t_heard, payload, node, lambda t, text: log.append((t, text)))
+    summary = audio.summary()
+    if reply == "yes":  # asked back: the person confirms
+        assert summary["speech_asked"] == 1.0
+        (t2, p2), = audio.utter(t_heard + 0.5, "yes")
+        assert audio.deliver(t2, p2, node, lambda t, text: log.append((t, text))) is None
+    assert [cmd for cmd, _src in node.queue] == [parse_command("move up")]
+    assert summary["speech_utterances"] == 1.0 and summary["speech_exact"] == 1.0
+    assert 0.1 <= summary["speech_delay_mean_s"] <= 0.45
+    assert log[0][1].startswith("heard: move up -> ")
+
+
+def test_what_was_not_understood_is_said_again(recogniser) -> None:
+    from comanip.coordinator.console import _session
+
+    _loop, node = _session()
+    audio = AudioSpeech(VoiceConfig(max_repeats=1), seed=0, recogniser=recogniser)
+    room = to_int16(noise_floor(32000, np.random.default_rng(0)))
+
+    def drowned(text: str) -> Said:  # the person's words never reach the microphone
+        heard = tuple(SpeechPipeline(recogniser).run(ArraySource(room).blocks()))
+        return Said(text, heard, 0.3, 1.0)
+
+    audio.mouth.say = drowned  # type: ignore[method-assign]
+    deliveries = audio.utter(0.0, "move up")
+    replies = [audio.deliver(t, p, node, lambda t, text: None) for t, p in deliveries]
+    assert replies[-1] == "move up" and not node.queue  # repeated, nothing sent
+    again = audio.utter(5.0, "move up")
+    assert [audio.deliver(t, p, node, lambda t, text: None) for t, p in again][-1] is None
+    assert audio.summary()["speech_rejected"] == 2.0

@@ -1,0 +1,124 @@
+"""Real espeak-ng audio through the real recogniser: commands, noise, chatter, latency."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from comanip.cli import main
+from comanip.coordinator.parser import parse_command
+from comanip.perception.speech.asr import PocketsphinxRecogniser, recognise
+from comanip.perception.speech.audio import (
+    ArraySource,
+    UtteranceSplitter,
+    noise_floor,
+    pink_noise,
+    to_int16,
+    write_wav,
+)
+from comanip.perception.speech.pipeline import SpeechPipeline
+
+# What the simulated operators say, and a few more forms.
+COMMANDS = ("move up", "move left", "move forward", "move backward", "move down",
+            "move five centimeters right", "stop", "activate compliance controller",
+            "allow compliance x y z", "follow my hand", "stop following", "approach",
+            "open the gripper")
+VOICES = (("en-us", 160), ("en-us+f3", 175), ("en-us+m3", 190))
+UNRELATED = ("the weather is nice today", "I had coffee this morning", "where are my keys",
+             "let's have lunch at noon", "this ply looks wrinkled", "turn on the lights",
+             "what time is it", "please pass me the scissors", "the meeting starts at three",
+             "I think we need more resin", "hold on a second", "that looks about right",
+             "my hands are getting tired", "let me check the drawing",
+             "how many plies are left")
+
+
+def test_commands_in_three_voices_through_the_cli(clip, tmp_path: Path, capsys) -> None:
+    paths = []
+    for voice, rate in VOICES:
+        for i, text in enumerate(COMMANDS):
+            paths.append(write_wav(tmp_path / f"{voice}-{i}.wav", clip(text, voice, rate)))
+    listing = tmp_path / "list.txt"
+    listing.write_text("\n".join(map(str, paths)) + "\n")
+    assert main(["speech", "recognize", "--file", str(listing), "--json"]) == 0
+    results = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(results) == len(COMMANDS) * len(VOICES)
+    truth = [parse_command(t).to_json() for _ in VOICES for t in COMMANDS]
+    exact = sum(r["command"] == t for r, t in zip(results, truth, strict=True))
+    wrong = sum(r["command"] is not None and r["command"] != t
+                for r, t in zip(results, truth, strict=True))
+    assert set(results[0]) >= {"text", "command", "confidence", "rejected", "latency_ms"}
+    assert exact >= 0.85 * len(results), (exact, len(results))
+    assert wrong <= 2
+    # Fed as it streams, the work left after the last sample is small.
+    assert float(np.median([r["latency_ms"] for r in results])) < 100.0
+
+
+def test_console_script_prints_one_json_object(clip, tmp_path: Path) -> None:
+    exe = shutil.which("comanip", path=str(Path(sys.executable).parent))
+    assert exe is not None
+    wav = write_wav(tmp_path / "stop.wav", clip("stop"))
+    done = subprocess.run([exe, "speech", "recognize", str(wav), "--json"],
+                          capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert out["command"] == {"action": "stop"} and out["rejected"] is False
+    assert 0.5 <= out["confidence"] <= 1.0 and 0.0 <= out["latency_ms"] < 100.0
+
+
+def test_noise_alone_yields_nothing(recogniser: PocketsphinxRecogniser) -> None:
+    rng = np.random.default_rng(3)
+    n = 16000 * 6
+    quiet = noise_floor(n, rng)
+    loud = quiet + pink_noise(n, rng) * 32768 * 10 ** (-30 / 20)  # -30 dBFS of fan noise
+    for noise in (quiet, loud):
+        heard = list(SpeechPipeline(recogniser).run(ArraySource(to_int16(noise)).blocks()))
+        assert [h.recognition.command for h in heard if not h.recognition.rejected] == []
+    rec = recognise(recogniser, to_int16(loud))  # even decoded whole, it is not a command
+    assert rec.rejected and rec.command is None
+
+
+def test_unrelated_sentences_are_rejected(clip, recogniser: PocketsphinxRecogniser) -> None:
+    accepted = [t for t in UNRELATED if not recognise(recogniser, clip(t)).rejected]
+    assert len(accepted) <= 2, accepted  # <= 13 %; the benchmark measures the rate on more
+
+
+def test_stream_of_commands_is_split_and_recognised(clip, recogniser) -> None:
+    texts = ("move up", "open the gripper", "stop")
+    stream = np.concatenate([clip(t) for t in texts])
+    splitter = UtteranceSplitter()
+    heard = list(SpeechPipeline(recogniser, splitter).run(ArraySource(stream).blocks()))
+    commands = [h.recognition.command for h in heard if h.recognition.command is not None]
+    assert commands == [parse_command(t) for t in texts]
+    for h in heard:  # the endpointer decides about 0.9 window after the end of speech
+        assert 0.0 <= h.decided_s - h.end_s <= splitter.window_s + 0.05
+
+
+def test_whisper_backend_says_what_is_missing(tmp_path: Path, clip, capsys) -> None:
+    wav = write_wav(tmp_path / "up.wav", clip("move up"))
+    assert main(["speech", "recognize", str(wav), "--backend", "whisper", "--json",
+                 "--whisper-model", str(tmp_path)]) == 2
+    assert "not a CTranslate2 Whisper model directory" in capsys.readouterr().out
+    (tmp_path / "model.bin").write_bytes(b"")
+    try:
+        import faster_whisper  # noqa: F401
+    except ModuleNotFoundError:
+        assert main(["speech", "recognize", str(wav), "--backend", "whisper",
+                     "--whisper-model", str(tmp_path)]) == 2
+        assert "pip install 'comanip[whisper]'" in capsys.readouterr().err
+
+
+def test_snapping_a_free_transcript_to_the_nearest_command() -> None:
+    from comanip.coordinator.language import canonical_phrases
+    from comanip.perception.speech.asr import snap
+
+    phrases = canonical_phrases()
+    assert snap("Please open gripper.", phrases) == ("open gripper", pytest.approx(1 / 3))
+    assert snap("Stop!", phrases) == ("stop", 0.0)
+    text, dist = snap("where are my keys", phrases)
+    assert text == "" and dist > 0.34
