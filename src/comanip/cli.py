@@ -15,6 +15,9 @@ SUBCOMMAND_MODULES = (
     "comanip.coordinator.cli",
     "comanip.coordinator.console",
     "comanip.experiments.cli",
+    "comanip.perception.speech.cli",
+    "comanip.perception.vision.cli",
+    "comanip.nodes.cli",
 )
 
 

@@ -190,6 +190,11 @@ class CartesianImpedanceController:
         return tau.copy() if out is None else tau
 
     # --- read-outs -------------------------------------------------------------------
+    @property
+    def max_torque_delta(self) -> float:
+        """Largest change of each joint's torque per tick [Nm]."""
+        return float(self._state[law.DTAU_MAX])
+
     def _read(self, start: int, n: int) -> NDArray[np.float64]:
         return self._state[start : start + n].copy()
 

@@ -4,7 +4,9 @@ On the simulated robot the loop *is* the clock: every tick advances simulated ti
 period, so blocking helpers (`execute`, `run_for`) cost simulated, not wall, time.
 `pre_tick` hooks run after sensing and before the controllers (the controller node, a
 simulated operator); observers run after each tick with the state and the torque sent.
-Both run on the control path and must be cheap.
+Both run on the control path and must be cheap. Nothing reaches the backend without
+passing the safety layer (`comanip.control.safety`): it supervises before the controllers
+and filters their torque after them.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from comanip.control.motions import (
     MotionResult,
     MotionStatus,
 )
+from comanip.control.safety import SafetyLayer
 from comanip.planning.ik import solve_ik
 from comanip.planning.trajectory import DynamicsScale, PathLimits
 from comanip.robot.backend import GripperStatus, RobotBackend, RobotState, TorqueCommand
@@ -33,12 +36,15 @@ Observer = Callable[[RobotState, TorqueCommand], None]
 class ControlLoop:
     """Runs one robot backend with a controller manager, one tick at a time."""
 
-    def __init__(self, backend: RobotBackend, manager: ControllerManager | None = None) -> None:
+    def __init__(self, backend: RobotBackend, manager: ControllerManager | None = None,
+                 safety: SafetyLayer | None = None) -> None:
         self.backend = backend
         self.manager = manager or ControllerManager(dt=backend.dt)
+        self.safety = safety or SafetyLayer(dt=backend.dt, tau_max=backend.tau_max)
         self.observers: list[Observer] = []
         # Called after sensing, before the controllers: nodes that set setpoints this tick.
         self.pre_tick: list[Callable[[RobotState], None]] = []
+        self._raw = np.zeros(7)  # the controllers' torque, before the safety filter
         self._tau = np.zeros(7)
         self.state = backend.sense()
         self._sensed = True
@@ -53,10 +59,16 @@ class ControlLoop:
         """One control period."""
         state = self.state if self._sensed else self.backend.sense()
         self._sensed = False
+        safety = self.safety
+        t0 = safety.clock()
         for hook in self.pre_tick:
             hook(state)
-        self.manager.update(state, out=self._tau)
+        safety.supervise(state, self.manager)
+        self.manager.update(state, out=self._raw)
+        safety.filter(state, self._raw, self._tau)
+        compute_s = safety.clock() - t0
         command = self.backend.actuate(self._tau)
+        safety.after_step(self.backend, compute_s)
         if command.any_clipped:
             self.clipped_ticks += 1
         for observer in self.observers:

@@ -16,8 +16,14 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from comanip.control.impedance import CartesianImpedanceController
-from comanip.control.joint_trajectory import JointTrajectoryController
-from comanip.control.motions import CartesianSetpoint, JointSetpoint, Motion, MotionStatus
+from comanip.control.joint_trajectory import JointTrajectoryController, _rate_limit
+from comanip.control.motions import (
+    CartesianSetpoint,
+    JointSetpoint,
+    Motion,
+    MotionResult,
+    MotionStatus,
+)
 from comanip.core.dls import dls_velocity, pose_error
 from comanip.errors import ComanipError
 from comanip.robot import fr3
@@ -95,6 +101,17 @@ def _track_step(
         dq_state[i] = dq[i]
 
 
+def _scale_setpoint(sp: JointSetpoint | CartesianSetpoint, scale: float, rate: float) -> None:
+    """A setpoint of a motion whose clock runs at `scale`, changing at `rate` [1/s]:
+    q(s(t)) has velocity q' s and acceleration q'' s^2 + q' ds/dt."""
+    if isinstance(sp, JointSetpoint):
+        sp.ddq *= scale * scale
+        sp.ddq += sp.dq * rate
+        sp.dq *= scale
+    else:
+        sp.velocity *= scale
+
+
 def _f64(a: ArrayLike) -> Array:
     return a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, np.float64)
 
@@ -157,11 +174,23 @@ class ControllerManager:
         self._check_name(active)
         self.active = active
         self.motion: Motion | None = None
-        self.last_result = None
+        self.last_result: MotionResult | None = None
         self._tau = np.zeros(7)
         # Joint torque added to the impedance controller's output (e.g. friction
         # feed-forward while following a moving reference); zero unless a node sets it.
         self.feedforward = np.zeros(7)
+        # The safety layer's speed scale: the running motion's own clock advances at this
+        # rate, so 0 pauses it on its path (holding the setpoint) and a negative value backs
+        # it along the path; velocities and accelerations are scaled with it.
+        self.speed_scale = 1.0
+        self._motion_t = 0.0
+        self._last_t = 0.0
+        self._stopping = False
+        self._last_scale = 1.0
+        # TCP speed [m/s] the running motion asks for at scale 1 (0 without a motion): the
+        # safety layer slows the motion's clock where this exceeds its TCP speed limit.
+        self.nominal_speed = 0.0
+        self._v3 = np.zeros(3)
         self._fk = ArmModel()
         self._started = False
 
@@ -201,11 +230,15 @@ class ControllerManager:
         motion.start(state.t, state)
         self.ik.reset(state.q)
         self.motion = motion
+        self._motion_t = self._last_t = state.t
+        self._stopping = False
+        self._last_scale = self.speed_scale
 
     def stop(self, t: float) -> None:
-        """Bring the running motion to a jerk-limited stop."""
+        """Bring the running motion to a jerk-limited stop (planned on its own clock)."""
         if self.motion is not None:
-            self.motion.stop(t)
+            self.motion.stop(self._motion_t)
+            self._stopping = True
 
     def cancel(self, state: RobotState, reason: str) -> None:
         """End the running motion at once and hold the measured pose."""
@@ -229,14 +262,34 @@ class ControllerManager:
             self._seed(self.active, state)
             self._started = True
         motion = self.motion
-        if motion is not None:
-            status = motion.update(state.t, state)
+        if motion is not None and self._stopping and self.speed_scale <= 0.0:
+            # Told to stop while paused: the arm already rests on the setpoint, which stays.
+            motion.status, motion.message = MotionStatus.STOPPED, "stopped"
+            self.last_result = motion.result(state.t)
+            self.motion = motion = None
+        if motion is not None and self.speed_scale == 0.0 == self._last_scale:
+            # Paused: the setpoint stays as it is (tracking it again would let the IK's
+            # posture term wander in the nullspace, which the damping leaks to the TCP).
+            self.nominal_speed = 0.0
+        elif motion is not None:
+            scale = self.speed_scale
+            elapsed = state.t - self._last_t
+            self._motion_t = max(motion.t_start, self._motion_t + scale * elapsed)
+            status = motion.update(self._motion_t, state)
+            self.nominal_speed = self._setpoint_speed(motion.setpoint, state)
+            if scale != 1.0 or self._last_scale != 1.0:
+                rate = (scale - self._last_scale) / elapsed if elapsed > 0.0 else 0.0
+                _scale_setpoint(motion.setpoint, scale, rate)
+            self._last_scale = scale
             self._route(motion.setpoint)
             if status.done:
                 self.last_result = motion.result(state.t)
                 self.motion = None
                 if status in (MotionStatus.FAILED, MotionStatus.TIMEOUT):
                     self.hold(state)
+        else:
+            self.nominal_speed = 0.0
+        self._last_t = state.t
         tau = self._tau if out is None else out
         if self.active == "compliance":
             self.impedance.compute(
@@ -248,11 +301,24 @@ class ControllerManager:
                 out=tau,
             )
             tau += self.feedforward
+            if out is not None and self.feedforward.any():
+                # The law limits the rate of its own torque; the sum with the feed-forward
+                # must keep the same limit (Franka's 1000 Nm/s), or the robot clips it.
+                _rate_limit(tau, self._tau, self.impedance.max_torque_delta, tau)
         else:
             self.joint.compute(state, tau)
         if out is not None:
             self._tau[:] = out
         return tau
+
+    def _setpoint_speed(self, sp: JointSetpoint | CartesianSetpoint, state: RobotState) -> float:
+        """TCP speed of a setpoint [m/s]; a joint one through the measured Jacobian."""
+        v = self._v3
+        if isinstance(sp, JointSetpoint):
+            np.dot(state.jacobian[:3], sp.dq, out=v)
+        else:
+            v[:] = sp.velocity
+        return float(np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
 
     def _route(self, sp: JointSetpoint | CartesianSetpoint) -> None:
         if isinstance(sp, JointSetpoint):

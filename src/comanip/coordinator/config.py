@@ -50,6 +50,9 @@ class NodeConfig:
     obstacle_clearance_m: float = 0.12  # the ply hangs below the gripper: keep this above
     pick_lift_m: float = 0.1
     grasp_force_n: float = 20.0
+    # Holding the ply, a voice OPEN is refused farther than this from the placement point
+    # (APPROACH's goal); a typed command still opens anywhere.
+    release_radius_m: float = 0.05
     # Wrist following (paper: offset sized to the ply, fixed orientation, 50 N/m).
     wrist_offset_m: tuple[float, float, float] = (0.85, 0.375, 0.0)
     wrist_min_z_m: float = 0.05

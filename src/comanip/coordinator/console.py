@@ -49,7 +49,8 @@ def _session():  # type: ignore[no-untyped-def]
     return loop, ControllerNode(loop)
 
 
-def _summary(loop: Any, node: Any) -> dict[str, Any]:
+def session_summary(loop: Any, node: Any) -> dict[str, Any]:
+    """Final TCP pose, mode and every reply of a session (the JSON of --script)."""
     state = loop.state
     return {
         "sim_s": round(loop.time, 4),
@@ -76,7 +77,7 @@ def run_script(entries: list[tuple[float, str]], settle_s: float = 60.0) -> dict
         node.submit(text)
     loop.run_until(lambda: not node.busy, settle_s)
     loop.run_for(0.2)
-    return _summary(loop, node)
+    return session_summary(loop, node)
 
 
 def _interactive() -> int:

@@ -29,7 +29,7 @@ from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.parser import CommandParseError, parse_command
 from comanip.coordinator.stiffness import AXES, ComplianceState
 from comanip.coordinator.wrist import FollowState, WristFollower
-from comanip.core.messages import Reply, ReplyKind, WristPose
+from comanip.core.messages import Reply, ReplyKind, SafetyEvent, WristPose
 from comanip.planning.cartesian_path import route_over_box
 from comanip.planning.trajectory import DynamicsScale, PathLimits
 from comanip.robot import fr3
@@ -107,6 +107,9 @@ class ControllerNode:
         imp = self.manager.impedance
         imp.set_filter("stiffness", self.cfg.stiffness_filter)  # smooth stiffness changes
         imp.set_stiffness(self.compliance.stiffness)
+        self.safety = loop.safety
+        self.safety.listeners.append(self._on_safety)
+        self._source = "text"  # the channel of the command being begun
         loop.pre_tick.append(self._on_tick)
 
     # --- inputs ----------------------------------------------------------------------
@@ -119,6 +122,9 @@ class ControllerNode:
             except CommandParseError as exc:
                 self._say(t, str(exc), ReplyKind.REFUSED)
                 return
+        if source != "voice" and self.safety.release("heartbeat:speech"):
+            # The speech engine died and the person went on typing: that channel leads now.
+            self._say(t, "speech input lost, going on with typed commands", ReplyKind.INFO)
         if (
             source == "voice"
             and not self.listening
@@ -152,12 +158,28 @@ class ControllerNode:
         return self.cfg.speed_scales[self.speed_index]
 
     # --- the tick ---------------------------------------------------------------------
+    def _on_safety(self, event: SafetyEvent) -> None:
+        """Say what the safety layer did."""
+        self._say(event.t, event.text, ReplyKind.INFO, urgent=event.urgent)
+
+    def _yield(self, state: RobotState) -> None:
+        """While the pull stays above the force limit and no motion runs (which the safety
+        layer backs instead), the impedance reference follows the arm: the spring gives."""
+        safety = self.safety
+        if ("force" in safety.causes and safety.force_n > safety.cfg.force.limit_n
+                and self.manager.active == "compliance" and self.manager.motion is None):
+            if self.wrist_following:
+                self.wrist.reference[:] = state.tcp_position
+            self._reseed(state)
+
     def _on_tick(self, state: RobotState) -> None:
         t = state.t
+        self.safety.feed_commands(t)  # this tick is the command stream the safety layer watches
+        self.safety.following = self.wrist_following
         if self._stop_requested:
             self._stop(state)
         if self.action is None and self.queue:
-            command, _source = self.queue.popleft()
+            command, self._source = self.queue.popleft()
             self._begin(command, state)
         if self.action is not None:
             finished, ok, why = self.action.advance(state)
@@ -167,6 +189,11 @@ class ControllerNode:
                 self._say(t, why, ReplyKind.DONE if ok else ReplyKind.FAILED)
                 if not ok:
                     self.manager.hold(state)
+        if not self.wrist_following and self.manager.feedforward.any():
+            # Following ended: fade its friction feed-forward out (0.1 Nm a tick); held, it
+            # would push the arm through its stiction and creep.
+            ff = self.manager.feedforward
+            ff -= np.clip(ff, -0.1, 0.1)
         if self.wrist_following:
             self._follow(state)
         elif self.manager.active == "compliance" and self.compliance.compliant:
@@ -174,6 +201,8 @@ class ControllerNode:
             # nullspace posture would pull back harder the further the arm is led (and
             # leak through the damped projector into the task as drag).
             self.manager.impedance.set_nullspace_config(state.q)
+        if self.safety.causes:
+            self._yield(state)
 
     def _stop(self, state: RobotState) -> None:
         self._stop_requested = False
@@ -397,6 +426,10 @@ class ControllerNode:
         ):
             raise Refusal("the gripper is still moving: wait until it is done")
         if cmd.state is c.GripperState.OPEN:
+            away = float(np.linalg.norm(state.tcp_position - np.asarray(self.cfg.approach_goal_m)))
+            if self.holding_ply and self._source == "voice" and away > self.cfg.release_radius_m:
+                # A misheard "open" must not drop the ply: by voice only where it is placed.
+                raise Refusal("I'm holding the ply: I open by voice only at the placement point")
             step = self._gripper_step(lambda: self.gripper.move(self.gripper.max_width), False)
             return _Action(cmd, [step], "gripper open")
         step = self._gripper_step(
@@ -421,6 +454,9 @@ class ControllerNode:
                 raise Refusal("wrist following is not active")
             self.wrist_following = False
             self._reseed(state)
+            # The velocity feed-forward is a wrench target: left as it was at this tick
+            # (the reference's jitter), it would push the arm off the held pose.
+            self.manager.impedance.apply_wrench(np.zeros(6))
             self._apply_stiffness()
             return
         if self.wrist_following:
@@ -437,10 +473,13 @@ class ControllerNode:
         self.wrist_following = True
 
     def _follow(self, state: RobotState) -> None:
-        event = self.wrist.update(state.t, self.loop.backend.dt)
+        # The safety layer's speed scale slows (or freezes) the reference with everything else.
+        event = self.wrist.update(state.t, self.loop.backend.dt, max(self.safety.speed_scale, 0.0))
         if event is not None:
             urgent = event.state is not FollowState.FOLLOWING
             self._say(state.t, event.text, ReplyKind.INFO, urgent=urgent)
+            if urgent:
+                self.safety.record(state.t, f"wrist_{event.state.value}")
         imp = self.manager.impedance
         velocity = self.wrist.velocity
         imp.set_reference_pose(self.wrist.reference, self._wrist_quat)

@@ -114,8 +114,9 @@ class WristFollower:
         elif self.state is FollowState.FOLLOWING:
             self.state = FollowState.HOLDING_JUMP
 
-    def update(self, t: float, dt: float) -> FollowEvent | None:
-        """Advance the reference by one tick; returns an event when the state changes."""
+    def update(self, t: float, dt: float, speed_scale: float = 1.0) -> FollowEvent | None:
+        """Advance the reference by one tick, at most `speed_scale` times its speed limit
+        (the safety layer's scale); returns an event when the state changes."""
         pose = self._accepted
         previous = self.state
         if pose is None:
@@ -134,7 +135,7 @@ class WristFollower:
             ahead = min(t - pose.stamp, 0.05)
             step = self.target(self.smoothed + self.hand_velocity * ahead) - self.reference
             distance = float(np.linalg.norm(step))
-            limit = self.cfg.wrist_max_speed_mps * dt
+            limit = self.cfg.wrist_max_speed_mps * speed_scale * dt
             if distance > limit:
                 step *= limit / distance
             self.reference += step

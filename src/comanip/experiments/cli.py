@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from comanip.errors import ComanipError
+from comanip.experiments.options import add_experiment_outputs, add_trial_outputs, trial_taps
 
 METHODS = ("compliance", "voice", "wrist", "predefined", "hybrid")
 SCENES = ("no_obstacle", "obstacle")
@@ -16,7 +18,9 @@ def _trial(args: argparse.Namespace) -> int:
     from comanip.experiments.trial import run_trial
 
     try:
-        result = run_trial(args.method, args.scene, args.seed)
+        voice = _voice(args)
+        result = run_trial(args.method, args.scene, args.seed, speech=args.speech,
+                           voice=voice, faults=args.fault, taps=trial_taps(args, voice))
     except ComanipError as exc:
         print(json.dumps({"error": str(exc)}))
         return 2
@@ -31,7 +35,32 @@ def _trial(args: argparse.Namespace) -> int:
               f"path {m.path_m:.2f} m, force mean {m.force_mean_n:.1f} N peak "
               f"{m.force_peak_n:.1f} N, {m.n_commands} commands; simulated {result.sim_s:.1f} s "
               f"in {result.wall_s:.1f} s ({result.real_time_factor:.2f}x real time)")
+        extra = m.extra
+        if extra.get("speech_utterances"):
+            print(f"speech: {extra['speech_exact']:.0f}/{extra['speech_utterances']:.0f} "
+                  f"utterances recognised exactly, {extra['speech_rejected']:.0f} not understood, "
+                  f"{extra['speech_asked']:.0f} asked back; heard "
+                  f"{extra['speech_delay_mean_s']:.2f} s (max {extra['speech_delay_max_s']:.2f} s)"
+                  " after the end of speech")
+        for f in result.faults:
+            safe = "n/a" if f.time_to_safe_s is None else f"{f.time_to_safe_s:.3f} s"
+            print(f"fault {f.name}@{f.t_s:g}: {f.safe_state} after {safe}; peak TCP "
+                  f"{f.peak_tcp_speed_mps:.3f} m/s ({f.peak_speed_ratio:.2f} of the limit), "
+                  f"{f.peak_tcp_accel_mps2:.1f} m/s^2, force {f.peak_force_n:.1f} N; ply "
+                  f"{'held' if f.ply_held else 'DROPPED'}; "
+                  f"{'recovered' if f.recovered else 'not recovered'}"
+                  + (f" ({f.detail})" if f.detail else ""))
     return 0 if result.metrics.success else 1
+
+
+def _fault_arg(text: str) -> Any:
+    """argparse type of --fault: NAME@T_S, checked at once."""
+    from comanip.experiments.faults import FaultError, parse_fault
+
+    try:
+        return parse_fault(text)
+    except FaultError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _experiment(args: argparse.Namespace) -> int:
@@ -50,7 +79,9 @@ def _experiment(args: argparse.Namespace) -> int:
 
     try:
         summary = run_experiment(args.methods, args.scenes, args.reps, args.jobs, args.out,
-                                 args.seed, progress)
+                                 args.seed, progress, speech=args.speech, voice=_voice(args),
+                                 record_dir=args.record, executor=args.executor,
+                                 address=args.address)
     except ComanipError as exc:
         bar.close()
         print(json.dumps({"error": str(exc)}))
@@ -64,6 +95,25 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0 if not failed else 1
 
 
+def _voice(args: argparse.Namespace) -> Any:
+    """The simulated person's voice (audio speech only)."""
+    if args.speech != "audio":
+        return None
+    from comanip.perception.speech.inloop import VoiceConfig
+
+    return VoiceConfig(voice=args.voice, snr_db=args.snr)
+
+
+def _speech_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speech", choices=("typed", "audio"), default="typed",
+                   help="typed: commands as text after a fixed delay (default); audio: "
+                        "synthesised and recognised by the real recogniser")
+    p.add_argument("--voice", default="espeak:en-us@160",
+                   help="audio: espeak:VOICE@WPM, flite:VOICE@WPM or piper:MODEL.onnx")
+    p.add_argument("--snr", type=float, default=None, metavar="DB",
+                   help="audio: noise at this signal-to-noise ratio (default: a quiet room)")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `trial` and `experiment`."""
     t = subparsers.add_parser("trial", help="one simulated co-manipulation trial")
@@ -71,6 +121,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     t.add_argument("--scene", default="no_obstacle", choices=SCENES)
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", action="store_true", help="print the trial's metrics as JSON")
+    _speech_args(t)
+    t.add_argument("--fault", action="append", default=[], type=_fault_arg, metavar="NAME@T_S",
+                   help="inject a fault at trial time T_S [s] (repeatable): camera_dropout, "
+                        "wrist_jump, second_person, operator_lets_go, ply_snag, asr_garbage, "
+                        "speech_engine_crash, torque_nan, stale_commands")
+    add_trial_outputs(t)
     t.set_defaults(func=_trial)
     e = subparsers.add_parser("experiment", help="the paper's experiment: methods x scenes x reps")
     e.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
@@ -79,4 +135,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
     e.add_argument("--out", default="results", help="output folder (default results/)")
     e.add_argument("--seed", type=int, default=0)
+    _speech_args(e)
+    add_experiment_outputs(e)
     e.set_defaults(func=_experiment)

@@ -1,11 +1,11 @@
 """The simulated operator: a person who carries the ply's far edge and steers the robot.
 
 The person's hands are the workcell's mocap bodies, moved on minimum-jerk paths; the
-person speaks commands (a delay for saying them and for recognition, then a typed
-command to the controller node), moves the right wrist in front of a simulated camera,
-pulls the ply, and watches where the ply's edge is relative to the mold. One strategy per
-method of the paper's section V; every parameter is in config/operator.yaml with its
-reasoning. Decisions run at 100 Hz on the simulated clock.
+person speaks commands (typed text after a delay for saying and recognising it, or real
+audio through the recogniser: see SpeechDelivery), moves the right wrist in front of a
+simulated camera, pulls the ply, and watches where the ply's edge is relative to the
+mold. One strategy per method of the paper's section V; every parameter is in
+config/operator.yaml with its reasoning. Decisions run at 100 Hz on the simulated clock.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
@@ -127,6 +127,46 @@ class _Utterance:
     text: str
     t_said: float
     t_heard: float
+    payload: Any = None  # what the delivery hands to the node (typed: the text)
+
+
+class SpeechDelivery(Protocol):
+    """How the person's words reach the controller node (typed text or real audio)."""
+
+    def utter(self, t: float, text: str) -> list[tuple[float, Any]]:
+        """Start saying text at t: (time the node hears it, payload) for each hearing."""
+        ...
+
+    def deliver(self, t: float, payload: Any, node: ControllerNode,
+                log: Callable[[float, str], None]) -> str | None:
+        """Hand a payload to the node; returns what the person says back, if anything."""
+        ...
+
+    def summary(self) -> dict[str, float]:
+        """Figures for the trial record."""
+        ...
+
+
+class TypedSpeech:
+    """The default: the text arrives after a time for speaking it and for recognition."""
+
+    def __init__(self, cfg: OperatorConfig) -> None:
+        self.cfg = cfg
+
+    def utter(self, t: float, text: str) -> list[tuple[float, Any]]:
+        """Heard after words / speech_words_per_s + recognition_delay_s."""
+        words = len(text.split())
+        return [(t + words / self.cfg.speech_words_per_s + self.cfg.recognition_delay_s, text)]
+
+    def deliver(self, t: float, payload: Any, node: ControllerNode,
+                log: Callable[[float, str], None]) -> str | None:
+        """Submit the text as a voice command."""
+        node.submit(payload, source="voice")
+        return None
+
+    def summary(self) -> dict[str, float]:
+        """Nothing to report."""
+        return {}
 
 
 class Operator:
@@ -136,11 +176,14 @@ class Operator:
 
     def __init__(self, cfg: OperatorConfig, cell: Workcell, node: ControllerNode,
                  goal: Array, rng: np.random.Generator,
-                 log: Callable[[float, str], None]) -> None:
+                 log: Callable[[float, str], None],
+                 speech: SpeechDelivery | None = None) -> None:
         self.cfg, self.cell, self.node = cfg, cell, node
         self.goal = np.asarray(goal, dtype=np.float64)
         self.rng, self.log = rng, log
+        self.delivery: SpeechDelivery = speech or TypedSpeech(cfg)
         self.speech: list[_Utterance] = []
+        self._replies: list[tuple[float, str]] = []  # (when, text) the person will say back
         self.plan: MinJerkPath | None = None
         self.anchor = np.zeros(3)  # where the person wants the ply's gripper edge now
         self.next_decision = 0.0
@@ -153,6 +196,10 @@ class Operator:
         self._yaw = 0.0
         self._lagging = np.zeros(3)
         self._hand_body = cell.model.body(cell.cfg.hand_body).id
+        # What the hands feel, read after each physics step: between mj_step1 and mj_step2
+        # (where tick() runs) the constraint forces are not yet solved for this step.
+        self._hand_force = np.zeros(3)
+        node.loop.observers.append(self._feel)
 
     # --- what the person holds: read off the workcell, the one place it is defined ------
     @property
@@ -187,19 +234,23 @@ class Operator:
 
     def say(self, t: float, text: str) -> None:
         """Start saying a command; the node hears it after speaking and recognition."""
-        words = len(text.split())
-        heard = t + words / self.cfg.speech_words_per_s + self.cfg.recognition_delay_s
-        self.speech.append(_Utterance(text, t, heard))
+        for heard, payload in self.delivery.utter(t, text):
+            self.speech.append(_Utterance(text, t, heard, payload))
         self.log(t, f"say: {text}")
 
     @property
     def speaking(self) -> bool:
-        """True while an utterance has not reached the node yet."""
-        return bool(self.speech)
+        """True while an utterance has not reached the node yet (or a reply is due)."""
+        return bool(self.speech) or bool(self._replies)
 
     def _deliver_speech(self, t: float) -> None:
+        while self._replies and self._replies[0][0] <= t:
+            self.say(t, self._replies.pop(0)[1])
         while self.speech and self.speech[0].t_heard <= t:
-            self.node.submit(self.speech.pop(0).text, source="voice")
+            u = self.speech.pop(0)
+            reply = self.delivery.deliver(t, u.payload, self.node, self.log)
+            if reply is not None:  # asked back, or not understood: the person answers
+                self._replies.append((t + self.cfg.reaction_s, reply))
 
     def idle(self) -> bool:
         """True when the person is not speaking and the robot has nothing to do."""
@@ -219,7 +270,10 @@ class Operator:
     @property
     def pull_force(self) -> float:
         """Norm of the force the ply puts on the person's hands [N]."""
-        return float(np.linalg.norm(self.cell.hand_forces().sum(axis=0)))
+        return float(np.linalg.norm(self._hand_force))
+
+    def _feel(self, state: RobotState, command: object) -> None:
+        self._hand_force = self.cell.hand_forces().sum(axis=0)
 
     def edge_yaw(self, state: RobotState | None = None) -> float:
         """Yaw [rad] of the gripped edge relative to its start: a person keeps the sheet

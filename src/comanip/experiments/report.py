@@ -127,7 +127,7 @@ def _extreme(
     name = f"{scene}: {label}"
     among = [m for m in among if m in by_method or m == subject]
     raw = {m: getattr(by_method[m], attr) if m in by_method else None for m in among}
-    if raw[subject] is None or len(raw) < 2:
+    if raw.get(subject) is None or len(raw) < 2:
         return OrderingCheck(name, False, f"n/a: no {attr} for {subject} or no rivals")
     values = {m: math.inf if v is None else float(v) for m, v in raw.items()}
     ranked = sorted(values.items(), key=lambda kv: kv[1])
@@ -376,6 +376,39 @@ def _pm(mean: float | None, std: float | None, digits: int) -> str:
     return "n/a" if mean is None else f"{mean:.{digits}f} ± {std or 0.0:.{digits}f}"
 
 
+def _speech_lines(metrics: Sequence[TrialMetrics]) -> list[str]:
+    """Recognition accuracy and delays per cell, when the operators spoke real audio."""
+    spoken = [m for m in metrics if m.extra.get("speech_utterances")]
+    if not spoken:
+        return []
+    lines = [
+        "",
+        "## Speech recognition (operators speaking through the real recogniser)",
+        "",
+        "Per cell, summed over its trials; delay = end of speech to the command reaching the "
+        "controller node (endpointer decision + recogniser latency), mean (max).",
+        "",
+        "| Method | Scene | Utterances | Exact | Wrong | Not understood | Asked back "
+        "| Delay [s] | Recogniser latency [ms] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for method, scene in sorted({(m.method, m.scene) for m in spoken},
+                                key=lambda k: cell_key(*k)):
+        cell = [m.extra for m in spoken if (m.method, m.scene) == (method, scene)]
+        n = sum(e["speech_utterances"] for e in cell)
+        total = {k: sum(e[k] for e in cell) for k in
+                 ("speech_exact", "speech_wrong", "speech_rejected", "speech_asked")}
+        delay = sum(e["speech_delay_mean_s"] * e["speech_utterances"] for e in cell) / n
+        latency = sum(e["speech_latency_mean_ms"] * e["speech_utterances"] for e in cell) / n
+        lines.append(
+            f"| {method} | {scene} | {n:.0f} | {total['speech_exact']:.0f} "
+            f"({100 * total['speech_exact'] / n:.0f} %) | {total['speech_wrong']:.0f} "
+            f"| {total['speech_rejected']:.0f} | {total['speech_asked']:.0f} "
+            f"| {delay:.2f} ({max(e['speech_delay_max_s'] for e in cell):.2f}) "
+            f"| {latency:.1f} |")
+    return lines
+
+
 def _markdown(
     cells: Sequence[CellSummary],
     metrics: Sequence[TrialMetrics],
@@ -453,6 +486,7 @@ def _markdown(
         f"| {c.peak_ply_strain:.3g} | {1000 * c.placement_error_m:.1f} |"
         for c in cells
     ]
+    lines += _speech_lines(metrics)
     held = sum(ch.holds for ch in checks)
     lines += ["", "## Orderings the paper reports", "", f"{held} of {len(checks)} hold.", ""]
     lines += [f"- [{'x' if ch.holds else ' '}] {ch.name}: {ch.detail}" for ch in checks]

@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from comanip.errors import ComanipError
 from comanip.experiments.record import TrialRecord
 from comanip.experiments.report import write_report
 from comanip.experiments.trial import METHODS, SCENES, TrialResult, run_trial
 from comanip.sim.workcell import load_workcell_config
+
+if TYPE_CHECKING:
+    from comanip.perception.speech.inloop import VoiceConfig
 
 
 class ExperimentError(ComanipError, ValueError):
@@ -48,8 +52,16 @@ def trial_specs(methods: Sequence[str], scenes: Sequence[str], reps: int, seed: 
             for s in scenes for m in methods for r in range(reps)]
 
 
-def _run(spec: TrialSpec) -> TrialResult:
-    return run_trial(spec.method, spec.scene, spec.seed)
+def _run(spec: TrialSpec, speech: str = "typed", voice: VoiceConfig | None = None,
+         record_dir: str | None = None) -> TrialResult:
+    taps: list[Any] = []
+    if record_dir is not None:
+        from comanip.recording.mcap import trial_tap
+
+        path = Path(record_dir) / f"{spec.method}_{spec.scene}_{spec.rep}.mcap"
+        taps.append(trial_tap(path, spec.method, spec.scene, spec.seed, speech=speech,
+                              voice=voice))
+    return run_trial(spec.method, spec.scene, spec.seed, speech=speech, voice=voice, taps=taps)
 
 
 def _versions() -> dict[str, str]:
@@ -64,24 +76,39 @@ def _versions() -> dict[str, str]:
 
 def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCENES,
                    reps: int = 3, jobs: int = 2, out_dir: str | Path = "results",
-                   seed: int = 0, progress: Callable[[TrialResult, int, int], None] | None = None
-                   ) -> dict[str, Any]:
-    """Run the matrix, write results.json, report.md and the figures into out_dir."""
+                   seed: int = 0, progress: Callable[[TrialResult, int, int], None] | None = None,
+                   speech: str = "typed", voice: VoiceConfig | None = None,
+                   record_dir: str | Path | None = None, executor: str = "processes",
+                   address: str | None = None) -> dict[str, Any]:
+    """Run the matrix, write results.json, report.md and the figures into out_dir.
+
+    speech="audio": the operators speak through synthesis and the real recogniser.
+    record_dir: one MCAP recording per trial there. executor="ray": the trials run as Ray
+    tasks (on the cluster at `address`, else a local Ray instance), jobs unused.
+    """
     specs = trial_specs(methods, scenes, reps, seed)
     if jobs < 1:
         raise ExperimentError(f"--jobs must be >= 1, got {jobs}")
+    if executor not in ("processes", "ray"):
+        raise ExperimentError(f"unknown executor {executor!r}; known: processes, ray")
+    run = functools.partial(_run, speech=speech, voice=voice,
+                            record_dir=None if record_dir is None else str(record_dir))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: dict[TrialSpec, TrialResult] = {}
-    if jobs == 1:
+    if executor == "ray":
+        from comanip.experiments.ray_executor import run_on_ray
+
+        results = run_on_ray(run, specs, address, progress)
+    elif jobs == 1:
         for spec in specs:
-            results[spec] = _run(spec)
+            results[spec] = run(spec)
             if progress:
                 progress(results[spec], len(results), len(specs))
     else:
         with ProcessPoolExecutor(max_workers=min(jobs, len(specs))) as pool:
-            pending: dict[Future[TrialResult], TrialSpec] = {pool.submit(_run, s): s for s in specs}
+            pending: dict[Future[TrialResult], TrialSpec] = {pool.submit(run, s): s for s in specs}
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
@@ -100,6 +127,7 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         "seed": seed,
         "reps": reps,
         "jobs": jobs,
+        "executor": executor,
         "wall_time_s": round(wall, 1),
         # Simulated seconds per wall second of one process (trial time summed over trials).
         "real_time_factor": round(sim_total / trial_wall, 3) if trial_wall else None,
@@ -109,6 +137,10 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         "obstacle": {"center": list(ob.bar_center), "size": [ob.length, ob.profile, ob.profile]},
         "pick": list(cell.pick_position),
     }
+    if speech != "typed":
+        from comanip.perception.speech.inloop import VoiceConfig
+
+        run_info["speech"] = {"mode": speech, **asdict(voice or VoiceConfig())}
     paths = write_report(out, records, [r.metrics for r in ordered], run_info=run_info)
     return {"paths": {k: str(v) for k, v in paths.items()}, "run": run_info,
             "trials": [r.to_json() for r in ordered]}

@@ -10,8 +10,9 @@ TrialRecord; metrics come from `comanip.experiments.metrics`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +21,14 @@ from comanip.control.manager import ControllerManager
 from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.node import ControllerNode
 from comanip.errors import ComanipError
+from comanip.experiments.faults import (
+    FaultHarness,
+    FaultReport,
+    FaultSpec,
+    build_cell,
+    check_faults,
+    parse_fault,
+)
 from comanip.experiments.metrics import (
     SETTLE_HOLD_S,
     SETTLE_RADIUS_M,
@@ -34,8 +43,13 @@ from comanip.sim.backend import SimRobot
 from comanip.sim.workcell import START_KEY, Workcell, WorkcellConfig, load_workcell_config
 from comanip.sim.world import robot_spec
 
+if TYPE_CHECKING:
+    from comanip.perception.speech.inloop import VoiceConfig
+    from comanip.recording.tap import TrialTap
+
 METHODS = tuple(OPERATORS)
 SCENES = ("no_obstacle", "obstacle")
+SPEECH_MODES = ("typed", "audio")  # typed: text after a fixed delay; audio: real recognition
 SAMPLE_PERIOD_TICKS = 10  # 100 Hz recording
 WARM_UP_S = 1.0
 
@@ -52,6 +66,7 @@ class TrialResult:
     metrics: TrialMetrics
     wall_s: float
     sim_s: float
+    faults: list[FaultReport] = field(default_factory=list)  # one per injected fault
 
     @property
     def real_time_factor(self) -> float:
@@ -63,6 +78,8 @@ class TrialResult:
         out = self.metrics.to_json()
         out.update(wall_s=round(self.wall_s, 3), sim_s=round(self.sim_s, 3),
                    real_time_factor=round(self.real_time_factor, 3))
+        if self.faults:  # only then: a plain trial's JSON stays TrialMetrics' own
+            out["faults"] = [f.to_json() for f in self.faults]
         return out
 
 
@@ -120,29 +137,54 @@ class _Recorder:
 
 def run_trial(method: str, scene: str, seed: int = 0, *,
               operator_config: OperatorConfig | None = None,
-              workcell_config: WorkcellConfig | None = None) -> TrialResult:
-    """Run one trial on the simulated workcell; never raises for a failed trial."""
+              workcell_config: WorkcellConfig | None = None,
+              speech: str = "typed", voice: VoiceConfig | None = None,
+              faults: Sequence[FaultSpec | str] = (),
+              taps: Sequence[TrialTap] = ()) -> TrialResult:
+    """Run one trial on the simulated workcell; never raises for a failed trial.
+
+    taps: attached after the warm-up, closed with the result (recording, replay, Rerun,
+    video; see comanip.recording.tap).
+
+    faults: FaultSpecs or "NAME@T_S" strings, injected at trial time T_S (see
+    comanip.experiments.faults); each gets a report in TrialResult.faults.
+
+    speech="audio" sends the operator's commands through speech synthesis and the real
+    recogniser (voice: how the person sounds) instead of as text after a fixed delay.
+    """
     if method not in OPERATORS:
         raise TrialError(f"unknown method {method!r}; known: {list(METHODS)}")
     if scene not in SCENES:
         raise TrialError(f"unknown scene {scene!r}; known: {list(SCENES)}")
+    if speech not in SPEECH_MODES:
+        raise TrialError(f"unknown speech mode {speech!r}; known: {list(SPEECH_MODES)}")
     wall0 = time.perf_counter()
     op_cfg = operator_config or load_operator_config()
+    specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
+    check_faults(specs, method, op_cfg.time_limit_s)
     cell_cfg = workcell_config or load_workcell_config(scene=scene)
-    cell = Workcell.build(cell_cfg, robot_spec())
+    cell = build_cell(cell_cfg, robot_spec(), specs)
     robot = SimRobot(cell.model, cell.data, keyframe=START_KEY)
     loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))
     node = ControllerNode(loop, node_config_for(cell_cfg, op_cfg))
+    node.holding_ply = True  # the trial starts with the ply in the gripper
     goal = np.asarray(cell_cfg.goal_position, dtype=np.float64)
     events: list[tuple[float, str]] = []
     node.subscribers.append(lambda r: events.append((r.t, f"tts: {r.text}")))
     rng = np.random.default_rng(seed)
+    delivery = None
+    if speech == "audio":
+        from comanip.perception.speech.inloop import AudioSpeech, VoiceConfig
+
+        delivery = AudioSpeech(voice or VoiceConfig(), seed)
     operator = OPERATORS[method](op_cfg, cell, node, goal, rng,
-                                 lambda t, text: events.append((t, text)))
+                                 lambda t, text: events.append((t, text)), speech=delivery)
     # Warm-up (not part of the trial): the ply starts flat and taut at its rest length;
     # the person takes it up with a little slack and the scene comes to rest.
     operator.take_up(loop.state)
     loop.run_for(WARM_UP_S)
+    for tap in taps:
+        tap.attach(loop, node, cell)
     loop.pre_tick.append(operator.tick)
     recorder = _Recorder(robot, cell)
     loop.observers.append(recorder)
@@ -150,6 +192,8 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
     failure = None
     settled = False
     t0 = loop.time
+    harness = FaultHarness(loop, node, cell, operator, op_cfg, specs,
+                           np.random.default_rng((seed, 1)), t0)
     limit = t0 + op_cfg.time_limit_s
     while loop.time < limit:
         loop.run_for(0.1)
@@ -171,7 +215,11 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
         events=[(t - t0, text) for t, text in events if t >= t0],
         obstacle_contacts=recorder.obstacle_contacts,
         peak_ply_strain=recorder.peak_strain, failure_reason=failure,
-        extra={"interventions": float(loop.clipped_ticks)},
+        extra={**loop.safety.summary(), **operator.delivery.summary()},
     )
     metrics = compute_trial_metrics(record)
-    return TrialResult(record, metrics, time.perf_counter() - wall0, loop.time - t0)
+    result = TrialResult(record, metrics, time.perf_counter() - wall0, loop.time - t0,
+                         harness.reports(metrics.success))
+    for tap in taps:
+        tap.close(result)
+    return result

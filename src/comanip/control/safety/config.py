@@ -1,0 +1,273 @@
+"""The safety layer's configuration: config/safety.yaml loaded into validated dataclasses.
+
+Every limit carries its source in the YAML (Franka's datasheet and libfranka, ISO/TS 15066,
+ISO 13855, ISO 10218-1, or what the normal trials were measured to need). A bad value is a
+`ConfigError` that names the key and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pathlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar, cast
+
+import yaml
+
+from comanip.errors import ConfigError
+
+DEFAULT_SAFETY_CONFIG = pathlib.Path(__file__).resolve().parents[2] / "config" / "safety.yaml"
+MODES = ("robot_led", "hand_guided", "following")
+
+
+def _check(key: str, value: float, lo: float, hi: float, *, open_lo: bool = False) -> None:
+    ok = isinstance(value, int | float) and math.isfinite(value)
+    ok = ok and (value > lo if open_lo else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if open_lo else "["
+        raise ConfigError(f"`{key}` must be in {bracket}{lo:g}, {hi:g}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class TorqueLimits:
+    """Joint torque and torque-rate limits."""
+
+    limit_fraction: float = 1.0
+    rate_nm_per_s: float = 1000.0
+
+    def __post_init__(self) -> None:
+        _check("torque.limit_fraction", self.limit_fraction, 0.0, 1.0, open_lo=True)
+        _check("torque.rate_nm_per_s", self.rate_nm_per_s, 0.0, 1000.0, open_lo=True)
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Soft joint-range margins and the joint velocity limit."""
+
+    margin_rad: float = 0.15
+    repulsion_fraction: float = 0.3
+    repulsion_damping_nm_s_per_rad: float = 2.0
+    velocity_fraction: float = 0.8
+    velocity_damping_nm_s_per_rad: float = 5.0
+
+    def __post_init__(self) -> None:
+        _check("joints.margin_rad", self.margin_rad, 0.0, 0.5, open_lo=True)
+        _check("joints.repulsion_fraction", self.repulsion_fraction, 0.0, 1.0)
+        _check("joints.repulsion_damping_nm_s_per_rad", self.repulsion_damping_nm_s_per_rad,
+               0.0, 50.0)
+        _check("joints.velocity_fraction", self.velocity_fraction, 0.0, 1.0, open_lo=True)
+        _check("joints.velocity_damping_nm_s_per_rad", self.velocity_damping_nm_s_per_rad,
+               0.0, 50.0)
+
+
+@dataclass(frozen=True)
+class TcpLimits:
+    """TCP speed limit per mode and the brake that enforces it."""
+
+    robot_led_mps: float = 0.3
+    hand_guided_mps: float = 0.5
+    following_mps: float = 0.5
+    margin_mps: float = 0.02
+    brake_n_s_per_m: float = 300.0
+    brake_max_n: float = 40.0
+
+    def __post_init__(self) -> None:
+        for name in ("robot_led_mps", "hand_guided_mps", "following_mps"):
+            _check(f"tcp.{name}", getattr(self, name), 0.0, 3.0, open_lo=True)
+        _check("tcp.margin_mps", self.margin_mps, 0.0, 0.2)
+        _check("tcp.brake_n_s_per_m", self.brake_n_s_per_m, 0.0, 1000.0)
+        _check("tcp.brake_max_n", self.brake_max_n, 0.0, 150.0)
+
+    def limit(self, mode: str) -> float:
+        """The TCP speed limit [m/s] of a mode."""
+        return float(getattr(self, f"{mode}_mps"))
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The box the TCP must stay in, with the soft wall that pushes it back."""
+
+    min_m: tuple[float, float, float] = (0.05, -0.85, 0.0)
+    max_m: tuple[float, float, float] = (1.0, 0.85, 1.0)
+    wall_n_per_m: float = 2000.0
+    wall_damping_n_s_per_m: float = 100.0
+    wall_max_n: float = 40.0
+
+    def __post_init__(self) -> None:
+        if len(self.min_m) != 3 or len(self.max_m) != 3:
+            raise ConfigError("`workspace.min_m` and `workspace.max_m` must have 3 numbers each")
+        for i in range(3):
+            _check(f"workspace.min_m[{i}]", self.min_m[i], -2.0, 2.0)
+            _check(f"workspace.max_m[{i}]", self.max_m[i], -2.0, 2.0)
+            if not self.min_m[i] < self.max_m[i]:
+                raise ConfigError(f"`workspace.min_m[{i}]` must be below `workspace.max_m[{i}]`, "
+                                  f"got {self.min_m[i]} and {self.max_m[i]}")
+        _check("workspace.wall_n_per_m", self.wall_n_per_m, 0.0, 1e5)
+        _check("workspace.wall_damping_n_s_per_m", self.wall_damping_n_s_per_m, 0.0, 1000.0)
+        _check("workspace.wall_max_n", self.wall_max_n, 0.0, 150.0)
+
+
+@dataclass(frozen=True)
+class Singularity:
+    """Manipulability sqrt(det(J J^T)) below which motion slows, then stops."""
+
+    slow_below: float = 0.03
+    stop_below: float = 0.015
+
+    def __post_init__(self) -> None:
+        _check("singularity.stop_below", self.stop_below, 0.0, 1.0)
+        _check("singularity.slow_below", self.slow_below, self.stop_below, 1.0, open_lo=True)
+
+
+@dataclass(frozen=True)
+class ForceGuard:
+    """End-effector force limit: above it the robot holds and yields, and says why."""
+
+    limit_n: float = 35.0
+    release_n: float = 25.0
+    release_hold_s: float = 0.5
+    yield_scale: float = 0.25
+    yield_s: float = 1.0
+    period_ticks: int = 5
+
+    def __post_init__(self) -> None:
+        _check("force.limit_n", self.limit_n, 0.0, 150.0, open_lo=True)
+        _check("force.release_n", self.release_n, 0.0, self.limit_n, open_lo=True)
+        if self.release_n >= self.limit_n:
+            raise ConfigError(f"`force.release_n` must be below `force.limit_n` ({self.limit_n})"
+                              f", got {self.release_n}")
+        _check("force.release_hold_s", self.release_hold_s, 0.0, 10.0)
+        _check("force.yield_scale", self.yield_scale, 0.0, 1.0)
+        _check("force.yield_s", self.yield_s, 0.0, 10.0)
+        if not isinstance(self.period_ticks, int) or not 1 <= self.period_ticks <= 100:
+            raise ConfigError(f"`force.period_ticks` must be an integer in [1, 100], "
+                              f"got {self.period_ticks!r}")
+
+
+@dataclass(frozen=True)
+class SpeedSeparation:
+    """Speed and separation monitoring after ISO/TS 15066 5.5.4."""
+
+    human_speed_mps: float = 1.6
+    reaction_time_s: float = 0.1
+    stopping_time_s: float = 0.15
+    intrusion_m: float = 0.208
+    sensor_uncertainty_m: float = 0.1
+    robot_uncertainty_m: float = 0.05
+    operator_min_separation_m: float = 0.5
+    resume_margin_m: float = 0.1
+    track_timeout_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check("ssm.human_speed_mps", self.human_speed_mps, 0.0, 3.0, open_lo=True)
+        _check("ssm.reaction_time_s", self.reaction_time_s, 0.0, 1.0)
+        _check("ssm.stopping_time_s", self.stopping_time_s, 0.0, 2.0, open_lo=True)
+        for name in ("intrusion_m", "sensor_uncertainty_m", "robot_uncertainty_m",
+                     "operator_min_separation_m", "resume_margin_m"):
+            _check(f"ssm.{name}", getattr(self, name), 0.0, 2.0)
+        _check("ssm.track_timeout_s", self.track_timeout_s, 0.0, 5.0, open_lo=True)
+
+
+@dataclass(frozen=True)
+class SpeedScale:
+    """How fast the speed scale may fall and rise (recovering slower than it slows)."""
+
+    down_per_s: float = 10.0
+    up_per_s: float = 1.0
+    resume_delay_s: float = 0.5
+    standstill_mps: float = 0.03
+
+    def __post_init__(self) -> None:
+        _check("scale.down_per_s", self.down_per_s, 0.0, 1000.0, open_lo=True)
+        _check("scale.up_per_s", self.up_per_s, 0.0, self.down_per_s, open_lo=True)
+        _check("scale.resume_delay_s", self.resume_delay_s, 0.0, 10.0)
+        _check("scale.standstill_mps", self.standstill_mps, 0.0, 0.2, open_lo=True)
+
+
+@dataclass(frozen=True)
+class Watchdogs:
+    """Stream timeouts and the control tick budget."""
+
+    commands_s: float = 0.1
+    heartbeat_s: float = 0.25
+    person_tracks_s: float = 0.25
+    tick_budget_s: float = 0.001
+    overrun_trip_ticks: int = 20
+    nonfinite_trip_ticks: int = 3
+    nonfinite_clear_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("commands_s", "heartbeat_s", "person_tracks_s"):
+            _check(f"watchdogs.{name}", getattr(self, name), 0.0, 5.0, open_lo=True)
+        _check("watchdogs.tick_budget_s", self.tick_budget_s, 0.0, 0.1, open_lo=True)
+        _check("watchdogs.nonfinite_clear_s", self.nonfinite_clear_s, 0.0, 5.0)
+        for name in ("overrun_trip_ticks", "nonfinite_trip_ticks"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
+                raise ConfigError(f"`watchdogs.{name}` must be an integer in [1, 1000], "
+                                  f"got {value!r}")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Every limit the safety layer enforces (see config/safety.yaml for the sources)."""
+
+    torque: TorqueLimits = field(default_factory=TorqueLimits)
+    joints: JointLimits = field(default_factory=JointLimits)
+    tcp: TcpLimits = field(default_factory=TcpLimits)
+    workspace: Workspace = field(default_factory=Workspace)
+    singularity: Singularity = field(default_factory=Singularity)
+    force: ForceGuard = field(default_factory=ForceGuard)
+    ssm: SpeedSeparation = field(default_factory=SpeedSeparation)
+    scale: SpeedScale = field(default_factory=SpeedScale)
+    watchdogs: Watchdogs = field(default_factory=Watchdogs)
+
+
+_C = TypeVar("_C")
+
+
+def _coerce(key: str, default: Any, value: Any) -> Any:
+    """A YAML value converted to the type of the field's default, or a ConfigError."""
+    if dataclasses.is_dataclass(default):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"`{key}` must be a mapping, got {value!r}")
+        return _build(type(default), value, f"{key}.")
+    if isinstance(default, int) and not isinstance(default, bool):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"`{key}` must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"`{key}` must be a number, got {value!r}")
+        return float(value)
+    if isinstance(default, tuple):
+        if not isinstance(value, list | tuple) or len(value) != len(default):
+            raise ConfigError(f"`{key}` must be a list of {len(default)} numbers, got {value!r}")
+        return tuple(_coerce(f"{key}[{i}]", default[i], v) for i, v in enumerate(value))
+    raise TypeError(f"no YAML conversion for {key}")  # a programming error
+
+
+def _build(cls: type[_C], data: Mapping[str, Any], prefix: str = "") -> _C:
+    defaults = cls()
+    names = [f.name for f in dataclasses.fields(cast(Any, cls))]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"unknown safety key(s) {[prefix + k for k in unknown]}; "
+                          f"allowed: {[prefix + n for n in names]}")
+    return cls(**{k: _coerce(prefix + k, getattr(defaults, k), v) for k, v in data.items()})
+
+
+def load_safety_config(path: str | pathlib.Path | None = None) -> SafetyConfig:
+    """Read the safety YAML (default: the packaged config/safety.yaml)."""
+    p = pathlib.Path(path) if path is not None else DEFAULT_SAFETY_CONFIG
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
+    except OSError as exc:
+        raise ConfigError(f"cannot read safety config {p}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"safety config {p} is not valid YAML: {exc}") from exc
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"safety config {p} must be a mapping, got {type(data).__name__}")
+    return _build(SafetyConfig, data)

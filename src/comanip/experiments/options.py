@@ -1,0 +1,46 @@
+"""Command-line options of `comanip trial` / `experiment` for recording, viewing and executors."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+EXECUTORS = ("processes", "ray")
+
+
+def add_trial_outputs(p: argparse.ArgumentParser) -> None:
+    """--record, --rerun, --video."""
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record the controller node's topics to MCAP (see `comanip replay`)")
+    p.add_argument("--rerun", metavar="FILE.rrd|spawn",
+                   help="log the trial to Rerun: a .rrd file, or 'spawn' for a live viewer")
+    p.add_argument("--video", metavar="FILE.mp4", help="render the trial to an MP4 (MuJoCo)")
+
+
+def trial_taps(args: argparse.Namespace, voice: Any = None) -> list[Any]:
+    """The TrialTaps the options ask for."""
+    taps: list[Any] = []
+    if args.record:
+        from comanip.recording.mcap import trial_tap
+
+        taps.append(trial_tap(args.record, args.method, args.scene, args.seed,
+                              speech=args.speech, voice=voice, faults=args.fault))
+    if args.rerun:
+        from comanip.viz.rerun import RerunTap
+
+        taps.append(RerunTap(args.rerun))
+    if args.video:
+        from comanip.viz.video import VideoTap
+
+        taps.append(VideoTap(args.video))
+    return taps
+
+
+def add_experiment_outputs(p: argparse.ArgumentParser) -> None:
+    """--record DIR, --executor, --address."""
+    p.add_argument("--record", metavar="DIR",
+                   help="record every trial to DIR/METHOD_SCENE_REP.mcap")
+    p.add_argument("--executor", choices=EXECUTORS, default="processes",
+                   help="processes: local (default); ray: a Ray cluster (comanip[ray])")
+    p.add_argument("--address", default=None,
+                   help="ray: the cluster's address (default: start a local Ray instance)")

@@ -1,0 +1,140 @@
+"""`comanip node perception|coordinator|control`: one part of the system per process."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from comanip.errors import ComanipError
+from comanip.transport.config import DEFAULT_ENDPOINT, TransportConfig
+
+ROLES = ("perception", "coordinator", "control")
+
+
+def _transport(args: argparse.Namespace) -> TransportConfig:
+    listen, connect = tuple(args.listen or ()), tuple(args.connect or ())
+    if not listen and not connect:  # the control process is the hub by default
+        listen, connect = ((DEFAULT_ENDPOINT,), ()) if args.role == "control" else (
+            (), (DEFAULT_ENDPOINT,))
+    return TransportConfig(listen, connect, args.namespace, args.allow_remote, args.zenoh_config)
+
+
+def _backend(args: argparse.Namespace) -> Any:  # a RobotBackend
+    if args.robot == "franka":
+        from comanip.robot.franka import FrankaRobot
+
+        return FrankaRobot(args.robot_ip)
+    from comanip.sim.backend import SimRobot
+    from comanip.sim.world import build_robot_world
+
+    return SimRobot(build_robot_world())
+
+
+def _node(args: argparse.Namespace) -> int:
+    from comanip.transport.zenoh_bus import ZenohBus
+
+    try:
+        if args.role == "control" and args.robot == "franka" and args.clock != "wall":
+            raise ComanipError("the real FR3 runs on the wall clock: add --clock wall")
+        script = []
+        if args.role == "perception" and args.script:
+            from comanip.coordinator.console import parse_script
+
+            script = parse_script(Path(args.script).read_text())
+        config = _transport(args)
+        backend = _backend(args) if args.role == "control" else None
+        bus = ZenohBus(config, args.role)
+    except (ComanipError, OSError) as exc:
+        print(f"comanip node {args.role}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        if args.role == "control":
+            from comanip.nodes import control
+
+            assert backend is not None
+            return control.main(bus, backend, args.clock, args.stale_ms / 1000)
+        if args.role == "coordinator":
+            from comanip.nodes import coordinator
+
+            ros2 = None
+            if args.ros2:
+                from comanip.transport.ros2 import ros_domain
+
+                ros2 = {"domain": ros_domain() if args.ros_domain is None else args.ros_domain,
+                        "namespace": args.ros_namespace, "rate_hz": args.ros_rate}
+            return coordinator.main(bus, args.clock, tuple(args.sync), args.until_idle,
+                                    args.sync_timeout, ros2, args.record)
+        from comanip.nodes import perception
+
+        return perception.main(bus, script, args.clock, args.stdin)
+    finally:
+        bus.close()
+
+
+def _replay(args: argparse.Namespace) -> int:
+    import json
+
+    from comanip.recording.mcap import read_recording
+    from comanip.recording.replay import replay
+
+    try:
+        report = replay(read_recording(args.file), args.tolerance)
+    except ComanipError as exc:
+        print(f"comanip replay: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(report.to_json()) if args.json else report.text())
+    return 0 if report.identical else 1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add `node` and `replay`."""
+    r = subparsers.add_parser("replay", help="re-run the perception -> controller node part "
+                              "of a recording and report differences")
+    r.add_argument("file", metavar="FILE.mcap")
+    r.add_argument("--tolerance", type=float, default=1e-6, metavar="M",
+                   help="largest position difference that counts as equal (default 1e-6 m)")
+    r.add_argument("--json", action="store_true", help="the report as JSON")
+    r.set_defaults(func=_replay)
+    p = subparsers.add_parser("node", help="run one part (perception, coordinator, control) "
+                              "over Zenoh")
+    p.add_argument("role", choices=ROLES)
+    net = p.add_argument_group("transport (Zenoh)")
+    net.add_argument("--listen", action="append", metavar="ENDPOINT",
+                     help=f"listen here (control's default: {DEFAULT_ENDPOINT})")
+    net.add_argument("--connect", action="append", metavar="ENDPOINT",
+                     help=f"connect there, e.g. tcp/HOST:PORT (others' default: "
+                          f"{DEFAULT_ENDPOINT})")
+    net.add_argument("--namespace", default="comanip", help="key prefix of every topic")
+    net.add_argument("--allow-remote", action="store_true",
+                     help="allow endpoints off loopback (TLS and access control required)")
+    net.add_argument("--zenoh-config", metavar="FILE",
+                     help="Zenoh JSON5 configuration (TLS certificates, access control)")
+    p.add_argument("--clock", choices=("sim", "wall"), default="sim",
+                   help="sim: simulated time, in lockstep (default); wall: real time")
+    ctl = p.add_argument_group("control")
+    ctl.add_argument("--robot", choices=("sim", "franka"), default="sim")
+    ctl.add_argument("--robot-ip", default="172.16.0.2", help="the FR3's address (franka)")
+    ctl.add_argument("--stale-ms", type=float, default=50.0,
+                     help="wall clock: hold when the newest setpoint is older (default 50)")
+    co = p.add_argument_group("coordinator")
+    co.add_argument("--sync", nargs="*", default=[], metavar="ROLE",
+                    help="sim: wait for these nodes' clock acknowledgements (e.g. perception)")
+    co.add_argument("--until-idle", action="store_true",
+                    help="end the session once the synced nodes are done and no command runs")
+    co.add_argument("--sync-timeout", type=float, default=60.0, metavar="S",
+                    help="a synced node silent this long counts as lost (default 60 s)")
+    co.add_argument("--ros2", action="store_true",
+                    help="also publish reference pose, stiffness and wrench for ROS 2 (rmw_zenoh)")
+    co.add_argument("--ros-domain", type=int, default=None, help="default: $ROS_DOMAIN_ID or 0")
+    co.add_argument("--ros-namespace", default="cartesian_impedance_controller",
+                    help="the ROS 2 controller's namespace")
+    co.add_argument("--ros-rate", type=float, default=100.0, metavar="HZ",
+                    help="ROS 2 publishing rate (default 100 Hz)")
+    co.add_argument("--record", metavar="FILE.mcap",
+                    help="record the node's inputs, replies, robot state and setpoints")
+    pe = p.add_argument_group("perception")
+    pe.add_argument("--script", metavar="FILE", help='lines "TIME_S COMMAND TEXT"')
+    pe.add_argument("--stdin", action="store_true", help="publish lines typed on stdin")
+    p.set_defaults(func=_node)

@@ -1,0 +1,173 @@
+"""`comanip node control`: the robot backend and its 1 kHz laws in their own process.
+
+Every tick: sense, publish the state, take the coordinator's setpoint, compute the torque
+with this process's own laws (nodes.split.SetpointFollower), actuate. On the simulated
+clock it waits for the setpoint of each tick (lockstep: the run equals one process); on
+the wall clock it uses the newest setpoint and never waits.
+
+Safe state: a coordinator that goes away (liveliness) makes it hold the measured pose
+with the active controller, announced on the replies topic, until the session ends;
+setpoints older than `stale_s` (wall clock) hold until fresh ones come again. A reflex of
+the real robot (RobotReflexError) is announced as a SafetyEvent; the robot's errors are
+cleared and it holds until the coordinator has stopped its command and says so (the same
+event, inactive).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import signal
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from comanip.core import topics
+from comanip.core.messages import ControllerSetpoint, Reply, ReplyKind, SafetyEvent, Shutdown
+from comanip.nodes.split import SetpointFollower, run_gripper_ops, sample_of
+from comanip.robot.backend import RobotBackend
+from comanip.robot.franka import RobotReflexError
+from comanip.transport.zenoh_bus import Peers, ZenohBus
+
+
+class ControlNode:
+    """The control process (see the module docstring)."""
+
+    def __init__(self, bus: ZenohBus, backend: RobotBackend, clock: str = "sim",
+                 stale_s: float = 0.05, pace: bool | None = None,
+                 emit: Callable[[dict[str, Any]], None] | None = None) -> None:
+        self.bus, self.backend, self.clock = bus, backend, clock
+        self.follower = SetpointFollower(backend.dt, backend.tau_max)
+        self.stale_ticks = max(1, round(stale_s / backend.dt))
+        # A simulated robot on the wall clock runs at real time; a real one paces itself.
+        self.pace = clock == "wall" if pace is None else pace
+        self.emit = emit or (lambda data: print(json.dumps(data), flush=True))
+        self.setpoint: ControllerSetpoint | None = None
+        self.shutdown: str | None = None
+        self.holding: str | None = None  # why, while holding
+        self.coordinator_lost = False
+        self.reflex = False  # holding after a reflex until the coordinator has stopped
+        self.reflexes = 0
+        self.ticks = 0
+        bus.subscribe(topics.SETPOINT, self._on_setpoint)
+        bus.subscribe(topics.SAFETY, self._on_safety)
+        bus.subscribe(topics.SHUTDOWN, self._on_shutdown)
+        self.peers = Peers(bus, on_lost=self._on_lost)
+        bus.announce()
+
+    def _on_setpoint(self, sp: ControllerSetpoint) -> None:
+        if self.setpoint is None or sp.seq > self.setpoint.seq:
+            self.setpoint = sp
+
+    def _on_safety(self, event: SafetyEvent) -> None:
+        if event.cause == "reflex" and not event.active:
+            self.reflex = False  # the coordinator stopped its command: follow it again
+
+    def _reflex(self, state: Any, error: RobotReflexError) -> None:
+        self.reflexes += 1
+        self.reflex = True
+        self.bus.publish(topics.SAFETY, SafetyEvent(state.t, "reflex", True, str(error)))
+        self.holding = None  # announce this hold even while another one was on
+        self._hold("the robot stopped (reflex)", state)
+        recover = getattr(self.backend, "recover", None)
+        if recover is not None:
+            recover()
+
+    def _on_shutdown(self, message: Shutdown) -> None:
+        self.shutdown = message.reason
+
+    def _on_lost(self, role: str) -> None:
+        if role == "coordinator" and self.shutdown is None:
+            self.coordinator_lost = True
+
+    def _hold(self, reason: str, state: Any) -> None:
+        if self.holding == reason:
+            return
+        self.holding = reason
+        self.follower.hold(state)
+        text = f"{reason}: holding"
+        self.bus.publish(topics.REPLIES, Reply(state.t, text, ReplyKind.INFO, urgent=True))
+        self.emit({"hold": reason, "t": round(state.t, 4)})
+        print(f"comanip node control: {text}", file=sys.stderr)
+
+    def _setpoint_for(self, seq: int, publish_again: Callable[[], None]
+                      ) -> ControllerSetpoint | None:
+        """This tick's setpoint, or None to hold."""
+        if self.reflex:
+            self.bus.spin()
+            if self.reflex:
+                return None
+        if self.clock == "sim" and not self.coordinator_lost and self.holding is None:
+            waited = 0
+            while self.setpoint is None or self.setpoint.seq < seq:
+                if self.coordinator_lost or self.shutdown is not None:
+                    return None
+                if self.bus.spin(0.1) == 0:
+                    waited += 1
+                    if waited % 2 == 0:  # the coordinator may have missed it while starting
+                        publish_again()
+            return self.setpoint
+        self.bus.spin()
+        sp = self.setpoint
+        if self.coordinator_lost or sp is None or sp.seq < seq - self.stale_ticks:
+            return None
+        return sp
+
+    def run(self) -> dict[str, Any]:
+        """Tick until the session ends (Shutdown, SIGTERM or Ctrl+C); the final state."""
+        backend = self.backend
+        stop = []
+        signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+        wall0, t0 = time.monotonic(), backend.time
+        try:
+            while self.shutdown is None and not stop:
+                state = backend.sense()
+                sample = sample_of(self.ticks, backend, state, backend.external_wrench())
+                self.bus.publish(topics.ROBOT_STATE, sample)
+                sp = self._setpoint_for(self.ticks, functools.partial(
+                    self.bus.publish, topics.ROBOT_STATE, sample))
+                if sp is None:
+                    if self.reflex:
+                        pass  # held since the reflex
+                    elif self.coordinator_lost:
+                        self._hold("lost the coordinator", state)
+                    elif self.setpoint is None:
+                        self._hold("waiting for the coordinator", state)
+                    elif self.shutdown is None:
+                        self._hold("setpoints stopped", state)
+                else:
+                    if self.holding is not None:
+                        self.emit({"resume": self.holding, "t": round(state.t, 4)})
+                        self.holding = None
+                    run_gripper_ops(backend.gripper, sp.gripper)
+                    self.follower.apply(sp, state)
+                try:
+                    backend.actuate(self.follower.torque(state))
+                except RobotReflexError as exc:
+                    self._reflex(state, exc)
+                self.ticks += 1
+                if self.pace or self.holding is not None:
+                    # Holding in simulation: the robot keeps being held in real time.
+                    ahead = (backend.time - t0) - (time.monotonic() - wall0)
+                    if ahead > 0:
+                        time.sleep(ahead)
+                    else:
+                        wall0, t0 = time.monotonic(), backend.time  # never catch up in bursts
+        except KeyboardInterrupt:
+            pass
+        state = backend.sense()
+        speed = float(np.linalg.norm(state.jacobian[:3] @ state.dq))
+        return {"t": round(state.t, 4), "ticks": self.ticks,
+                "tcp": [round(float(x), 6) for x in state.tcp_position],
+                "tcp_speed": round(speed, 6), "holding": self.holding,
+                "reflexes": self.reflexes, "shutdown": self.shutdown}
+
+
+def main(bus: ZenohBus, backend: RobotBackend, clock: str, stale_s: float) -> int:
+    """Run the control process; prints its final state as one JSON line."""
+    node = ControlNode(bus, backend, clock, stale_s)
+    node.emit({"exit": node.run()})
+    return 0

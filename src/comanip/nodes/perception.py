@@ -1,0 +1,100 @@
+"""`comanip node perception`: what people say (typed or scripted here) to the controller node.
+
+A script (lines "TIME_S COMMAND TEXT", as `comanip console --script`) runs on the
+simulated clock: at each ClockTick it publishes what is due before the next one, then
+acknowledges; on the wall clock it publishes each line at its time from the start, and
+`--stdin` publishes typed lines at once. Replies are printed as a TTS node would say them.
+A coordinator that goes away is announced; on the simulated clock the node then exits.
+"""
+
+from __future__ import annotations
+
+import queue
+import sys
+import threading
+import time
+from collections.abc import Callable
+
+from comanip.core import topics
+from comanip.core.messages import ClockAck, ClockTick, CommandRequest, Reply, Shutdown
+from comanip.transport.zenoh_bus import Peers, ZenohBus
+
+
+class PerceptionNode:
+    """Scripted or typed commands out, replies in (see the module docstring)."""
+
+    def __init__(self, bus: ZenohBus, script: list[tuple[float, str]], clock: str = "sim",
+                 name: str = "perception", say: Callable[[str], None] | None = None) -> None:
+        self.bus, self.clock, self.name = bus, clock, name
+        self.pending = sorted(script, key=lambda e: e[0])
+        self.say = say or (lambda text: print(text, flush=True))
+        self.shutdown: str | None = None
+        self.coordinator_lost = False
+        bus.subscribe(topics.CLOCK, self._on_tick)
+        bus.subscribe(topics.REPLIES, self._on_reply)
+        bus.subscribe(topics.SHUTDOWN, self._on_shutdown)
+        self.peers = Peers(bus, on_lost=self._on_lost)
+        bus.announce()
+
+    def _publish_until(self, t_end: float) -> None:
+        while self.pending and self.pending[0][0] < t_end - 1e-9:
+            t, text = self.pending.pop(0)
+            self.bus.publish(topics.COMMANDS, CommandRequest(t, text=text))
+
+    def _on_tick(self, tick: ClockTick) -> None:
+        if self.clock != "sim":
+            return
+        self._publish_until(tick.t + tick.period)
+        # After the commands, on the same session: the coordinator gets them first.
+        self.bus.publish(topics.CLOCK_ACK, ClockAck(tick.t, self.name, done=not self.pending))
+
+    def _on_reply(self, reply: Reply) -> None:
+        self.say(f"[{reply.t:7.2f} s] robot ({reply.kind.value}): {reply.text}")
+
+    def _on_shutdown(self, message: Shutdown) -> None:
+        self.shutdown = message.reason
+
+    def _on_lost(self, role: str) -> None:
+        if role == "coordinator" and self.shutdown is None:
+            self.coordinator_lost = True
+            print("comanip node perception: lost the coordinator", file=sys.stderr)
+
+    def run(self, typed: queue.Queue[str | None] | None = None) -> int:
+        """Until the session ends; 3 when the coordinator went away (simulated clock)."""
+        if self.clock == "wall":  # the script's clock starts once someone listens
+            while "coordinator" not in self.peers.alive and self.shutdown is None:
+                self.bus.spin(0.1)
+        start = time.monotonic()
+        while self.shutdown is None:
+            self.bus.spin(0.02)
+            if self.coordinator_lost and self.clock == "sim":
+                return 3
+            if self.clock == "wall":
+                self._publish_until(time.monotonic() - start)
+            while typed is not None and not typed.empty():
+                line = typed.get()
+                if line is None:
+                    return 0
+                self.bus.publish(topics.COMMANDS,
+                                 CommandRequest(time.monotonic() - start, text=line))
+        return 0
+
+
+def stdin_lines() -> queue.Queue[str | None]:
+    """Lines typed on stdin (None at end of input), read by a daemon thread."""
+    lines: queue.Queue[str | None] = queue.Queue()
+
+    def read() -> None:
+        for raw in sys.stdin:
+            if raw.strip():
+                lines.put(raw.strip())
+        lines.put(None)
+
+    threading.Thread(target=read, name="stdin", daemon=True).start()
+    return lines
+
+
+def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool) -> int:
+    """Run the perception node."""
+    node = PerceptionNode(bus, script, clock)
+    return node.run(stdin_lines() if typed else None)

@@ -1,0 +1,273 @@
+"""The controller node and the 1 kHz laws in two processes: what crosses, and both ends.
+
+The coordinator runs the controller node and a full ControllerManager (motions, IK, both
+laws) on the robot state it receives; after each tick it sends the laws' *inputs*
+(`ControllerSetpoint`: active controller, impedance targets, feed-forward, joint setpoint,
+gripper operations). The control process feeds them to its own manager, which computes
+the torque from its own measured state. So the 1 kHz path on the robot's side never waits
+for the coordinator in wall-clock mode (it uses the latest setpoint, and holds when they
+stop); in simulated-clock mode both ends run in lockstep, one setpoint per tick, and the
+torques equal those of one process: the law's filters run on both sides from the same
+inputs. That equality needs the pose, nullspace and wrench filters at 1 (the controller
+node's setting; the stiffness filter is carried and runs on both sides). The safety
+layer's torque filter runs on the robot's side too; its supervisor (speed scale, pauses)
+runs with the coordinator's loop, where the motions are, and is not carried across: the
+filter's TCP brake for a scaled speed without a motion (hand guiding) acts only there.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from comanip.control import impedance_law as law
+from comanip.control.impedance import FILTER_KEYS
+from comanip.control.manager import ControllerManager
+from comanip.core.messages import ControllerSetpoint, RobotStateSample
+from comanip.robot import fr3
+from comanip.robot.backend import (
+    Gripper,
+    GripperStatus,
+    RobotBackend,
+    RobotState,
+    TorqueCommand,
+    clip_torque,
+)
+
+Array = NDArray[np.float64]
+
+
+def sample_of(seq: int, backend: RobotBackend, state: RobotState, wrench: Array
+              ) -> RobotStateSample:
+    """The message of one tick's measured state."""
+    g = backend.gripper
+    return RobotStateSample(
+        seq, state.t, backend.dt, state.q.copy(), state.dq.copy(), state.tcp_position.copy(),
+        state.tcp_orientation_xyzw.copy(), state.jacobian.copy(), state.gripper_width,
+        g.status.value, g.message, np.asarray(wrench, dtype=np.float64).copy(),
+    )
+
+
+def setpoint_of(manager: ControllerManager, seq: int, t: float, gripper_ops: list[dict[str, Any]]
+                ) -> ControllerSetpoint:
+    """The laws' inputs the manager holds after a tick (targets; the filters run on both sides)."""
+    s = manager.impedance._state  # the law's buffer: its targets have no public read-out
+    joint = manager.joint
+    return ControllerSetpoint(
+        seq, t, manager.active,
+        s[law.P_T : law.P_T + 3].copy(), s[law.QUAT_T : law.QUAT_T + 4].copy(),
+        s[law.K_T : law.K_T + 6].copy(), float(s[law.KN_T]), s[law.QN_T : law.QN_T + 7].copy(),
+        s[law.F_T : law.F_T + 6].copy(), manager.feedforward.copy(),
+        np.array([manager.impedance.filter[k] for k in FILTER_KEYS]),
+        joint.q_d.copy(), joint.dq_d.copy(), joint.ddq_d.copy(),
+        json.dumps(gripper_ops) if gripper_ops else "",
+    )
+
+
+class SetpointFollower:
+    """The control process's laws: a ControllerManager without motions, fed setpoints, and
+    the safety layer's torque filter on what they compute (nothing unfiltered reaches the
+    robot; the supervisor's speed scale acts on the coordinator's motions)."""
+
+    def __init__(self, dt: float, tau_max: Array = fr3.TAU_MAX) -> None:
+        from comanip.control.safety import SafetyLayer
+
+        self.dt = dt
+        self.manager: ControllerManager | None = None
+        self.safety = SafetyLayer(dt=dt, tau_max=tau_max)
+        self._raw = np.zeros(7)
+        self._tau = np.zeros(7)
+
+    def apply(self, sp: ControllerSetpoint, state: RobotState) -> None:
+        """Take a setpoint's inputs (switching controller bumplessly when it changed)."""
+        if self.manager is None:  # the coordinator's manager starts with this controller
+            self.manager = self._started(sp.controller, state)
+        m = self.manager
+        if sp.controller != m.active:
+            m.switch(sp.controller, state)
+        imp = m.impedance
+        for key, value in zip(FILTER_KEYS, sp.filters.tolist(), strict=True):
+            if imp.filter[key] != value:
+                imp.set_filter(key, value)
+        imp.set_reference_pose(sp.reference_position, sp.reference_orientation_xyzw)
+        imp.set_stiffness(sp.stiffness, sp.nullspace_stiffness)
+        imp.set_nullspace_config(sp.nullspace_q)
+        imp.apply_wrench(sp.wrench)
+        m.feedforward[:] = sp.feedforward
+        m.joint.set_setpoint(sp.joint_q, sp.joint_dq, sp.joint_ddq)
+
+    def _started(self, controller: str, state: RobotState) -> ControllerManager:
+        # Seeded now, as the coordinator's manager seeds on its first update, so that the
+        # first setpoint is not overwritten by that seed.
+        m = ControllerManager(dt=self.dt, active=controller)
+        m.switch(controller, state)
+        m._started = True
+        return m
+
+    def hold(self, state: RobotState) -> None:
+        """Hold the measured pose with the active controller, without feed-forward."""
+        if self.manager is None:
+            self.manager = self._started("position", state)
+        m = self.manager
+        m.hold(state)
+        m.feedforward[:] = 0.0
+        m.impedance.apply_wrench(np.zeros(6))
+
+    def torque(self, state: RobotState) -> Array:
+        """This tick's filtered torque (zero before any setpoint: gravity compensation only)."""
+        if self.manager is None:
+            self._tau[:] = 0.0
+            return self._tau
+        self.manager.update(state, out=self._raw)
+        self.safety.filter(state, self._raw, self._tau)
+        return self._tau
+
+
+def run_gripper_ops(gripper: Any, ops_json: str) -> None:
+    """Start the gripper operations a setpoint carries."""
+    if not ops_json:
+        return
+    for op in json.loads(ops_json):
+        kind = op.pop("op")
+        if kind == "move":
+            gripper.move(**op)
+        elif kind == "grasp":
+            gripper.grasp(**op)
+        elif kind == "stop":
+            gripper.stop()
+        else:
+            raise ValueError(f"unknown gripper operation {kind!r}")
+
+
+class MirroredGripper:
+    """The gripper as another process sees it: its reported state, plus the operations asked.
+
+    An operation reads as MOVING at once (as SimGripper does, so a command's step that
+    starts it sees it running in the same tick); the next reported state takes over.
+    """
+
+    def __init__(self, max_width: float = 2.0 * fr3.FINGER_MAX_M) -> None:
+        self.max_width = max_width
+        self._status = GripperStatus.IDLE
+        self._message = ""
+        self._width = 0.0
+        self.ops: list[dict[str, Any]] = []
+
+    def report(self, status: str, message: str, width: float) -> None:
+        """The state the robot's side measured this tick."""
+        self._status, self._message, self._width = GripperStatus(status), message, width
+
+    def take_ops(self) -> list[dict[str, Any]]:
+        """The operations asked since the last call."""
+        ops, self.ops = self.ops, []
+        return ops
+
+    def _check(self, width: float, speed: float) -> None:
+        # The same argument checks as the real and simulated hands, so refusals happen here.
+        if not (0.0 <= width <= self.max_width):
+            raise ValueError(f"`width` must be in [0, {self.max_width}] m, got {width}")
+        if not (0.0 < speed <= 0.2):
+            raise ValueError(f"`speed` must be in (0, 0.2] m/s, got {speed}")
+
+    def move(self, width: float, speed: float = 0.1) -> None:
+        """Ask the fingers to move to `width`."""
+        self._check(width, speed)
+        self.ops.append({"op": "move", "width": width, "speed": speed})
+        self._status, self._message = GripperStatus.MOVING, f"moving to {width * 100:.1f} cm"
+
+    def grasp(self, width: float, speed: float = 0.1, force: float = 20.0,
+              epsilon_inner: float = 0.005, epsilon_outer: float = 0.005) -> None:
+        """Ask for a grasp of an object of `width`."""
+        self._check(width, speed)
+        if not (0.0 < force <= fr3.GRIPPER_FORCE_MAX_N):
+            raise ValueError(f"`force` must be in (0, {fr3.GRIPPER_FORCE_MAX_N}] N, got {force}")
+        self.ops.append({"op": "grasp", "width": width, "speed": speed, "force": force,
+                         "epsilon_inner": epsilon_inner, "epsilon_outer": epsilon_outer})
+        self._status, self._message = GripperStatus.MOVING, "grasping"
+
+    def stop(self) -> None:
+        """Ask the fingers to stop."""
+        self.ops.append({"op": "stop"})
+        if self._status is GripperStatus.MOVING:
+            self._status, self._message = GripperStatus.FAILED, "stopped"
+
+    @property
+    def status(self) -> GripperStatus:
+        """State of the last operation."""
+        return self._status
+
+    @property
+    def message(self) -> str:
+        """What the last operation did or why it failed."""
+        return self._message
+
+    @property
+    def width(self) -> float:
+        """Measured opening [m]."""
+        return self._width
+
+
+class NodeLost(Exception):
+    """The process on the other side of the split went away."""
+
+
+class RemoteRobot:
+    """The RobotBackend a coordinator's ControlLoop runs on: states in, setpoints out.
+
+    `receive(timeout)` must return the next state sample (or None to keep waiting) and raise
+    NodeLost when the control process is gone; `send(setpoint)` publishes.
+    """
+
+    def __init__(self, receive: Callable[[int], RobotStateSample | None],
+                 send: Callable[[ControllerSetpoint], None]) -> None:
+        self._receive, self._send = receive, send
+        self.mirror = MirroredGripper()
+        self.gripper: Gripper = self.mirror
+        self.tau_max = fr3.TAU_MAX
+        self.state = RobotState()
+        self.sample: RobotStateSample | None = None
+        self.manager: ControllerManager | None = None
+        self.dt = 0.001
+        self._time = 0.0
+        self._tau = np.zeros(7)
+        self.seq = -1
+
+    @property
+    def time(self) -> float:
+        """The robot clock: this tick's time after sense(), the next one's after actuate()."""
+        return self._time
+
+    def sense(self) -> RobotState:
+        """Wait for the next tick's state."""
+        while True:
+            sample = self._receive(self.seq + 1)
+            if sample is not None:
+                break
+        self.sample, self.seq, self.dt = sample, sample.seq, sample.dt
+        s = self.state
+        s.t = sample.t
+        s.q[:], s.dq[:] = sample.q, sample.dq
+        s.tcp_position[:] = sample.tcp_position
+        s.tcp_orientation_xyzw[:] = sample.tcp_orientation_xyzw
+        s.jacobian[:] = sample.jacobian
+        s.gripper_width = sample.gripper_width
+        self.mirror.report(sample.gripper_status, sample.gripper_message, sample.gripper_width)
+        self._time = sample.t
+        return s
+
+    def actuate(self, tau: ArrayLike) -> TorqueCommand:
+        """Send this tick's setpoint; the torque computed here is only reported, not sent."""
+        assert self.manager is not None, "RemoteRobot.manager must be the loop's manager"
+        clipped = clip_torque(tau, self.tau_max, self._tau)
+        self._send(setpoint_of(self.manager, self.seq, self.state.t, self.mirror.take_ops()))
+        self._time = self.state.t + self.dt
+        return TorqueCommand(self._tau.copy(), clipped)
+
+    def external_wrench(self) -> Array:
+        """The control process's estimate of this tick's external wrench."""
+        return np.zeros(6) if self.sample is None else self.sample.wrench.copy()
+

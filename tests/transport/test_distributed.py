@@ -1,0 +1,143 @@
+"""Perception, coordinator and control as three processes on loopback (Zenoh), against one."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+import pytest
+
+from comanip.coordinator.console import parse_script, run_script
+
+pytest.importorskip("zenoh")
+
+HOME_X = 0.30782  # the TCP's x at the home configuration [m]
+SCRIPT = """\
+0 move forward
+0.1 move left 10 cm
+1.8 close the gripper
+2.0 activate compliance controller
+2.2 allow compliance only in z
+2.4 end hand guiding
+"""
+
+
+class Node:
+    """A `comanip node ROLE` subprocess whose stdout is read line by line."""
+
+    def __init__(self, role: str, port: int, *args: str) -> None:
+        endpoint = f"tcp/127.0.0.1:{port}"
+        where = ["--listen", endpoint] if role == "control" else ["--connect", endpoint]
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "comanip.cli", "node", role, *where, *args],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        )
+        self.lines: list[str] = []
+
+    @property
+    def stdout(self) -> IO[str]:
+        assert self.proc.stdout is not None
+        return self.proc.stdout
+
+    def read_until(self, text: str, timeout_s: float = 60.0) -> str:
+        """Read stdout lines until one contains text (that line)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            line = self.stdout.readline()
+            if not line:
+                break
+            self.lines.append(line)
+            if text in line:
+                return line
+        raise AssertionError(f"no {text!r} in {self.lines[-5:]}; stderr: {self.stderr()}")
+
+    def finish(self, timeout_s: float = 60.0) -> list[dict[str, Any]]:
+        """Wait for the exit; the JSON lines it printed."""
+        out, _ = self.proc.communicate(timeout=timeout_s)
+        self.lines.extend(out.splitlines(keepends=True))
+        return [json.loads(line) for line in self.lines if line.startswith("{")]
+
+    def stderr(self) -> str:
+        if self.proc.poll() is None:
+            return "(running)"
+        assert self.proc.stderr is not None
+        return self.proc.stderr.read()[-2000:]
+
+
+@contextmanager
+def nodes(script: str, tmp_path: Path, port: int) -> Iterator[dict[str, Node]]:
+    """control, coordinator (synced to perception, until idle) and perception running a script."""
+    path = tmp_path / "script.txt"
+    path.write_text(script)
+    started = {
+        "control": Node("control", port),
+        "coordinator": Node("coordinator", port, "--sync", "perception", "--until-idle"),
+        "perception": Node("perception", port, "--script", str(path)),
+    }
+    try:
+        yield started
+    finally:
+        for node in started.values():
+            if node.proc.poll() is None:
+                node.proc.kill()
+                node.proc.wait()
+
+
+def test_three_processes_equal_one(tmp_path: Path, port: int) -> None:
+    with nodes(SCRIPT, tmp_path, port) as n:
+        out = n["coordinator"].finish()
+        control = n["control"].finish()
+        heard = n["perception"].finish()
+        assert n["coordinator"].proc.returncode == 0, n["coordinator"].stderr()
+    summary = out[-1]["summary"]
+    alone = run_script(parse_script(SCRIPT))
+    assert summary["replies"] == alone["replies"]  # same words, kinds and times
+    assert [r["text"] for r in alone["replies"]][:2] == [
+        "moving forward ten centimeters", "moved forward ten centimeters"]
+    far, near = summary["final_tcp"]["position"], alone["final_tcp"]["position"]
+    assert max(abs(a - b) for a, b in zip(far, near, strict=True)) < 1e-3
+    assert summary["mode"] == alone["mode"] and summary["sim_s"] == alone["sim_s"]
+    assert [r for r in out if "reply" in r] == [{"reply": r} for r in alone["replies"]]
+    assert control[-1]["exit"]["shutdown"] == "coordinator finished"
+    assert control[-1]["exit"]["holding"] is None
+    assert n["perception"].proc.returncode == 0 and heard == []
+    assert any("moved left ten centimeters" in line for line in n["perception"].lines)
+
+
+def test_lost_perception_stops_and_holds(tmp_path: Path, port: int) -> None:
+    with nodes("0 move forward 30 cm\n30 move up\n", tmp_path, port) as n:
+        n["coordinator"].read_until("moving forward thirty centimeters")
+        n["perception"].proc.send_signal(signal.SIGKILL)
+        out = n["coordinator"].finish()
+        control = n["control"].finish()[-1]["exit"]
+    texts = [r["reply"]["text"] for r in out if "reply" in r]
+    assert texts == ["moving forward thirty centimeters", "lost perception: stopping and holding",
+                     "stopping", "stopped, holding"]  # and never "moving up"
+    lost = next(r["reply"] for r in out if "reply" in r and "lost" in r["reply"]["text"])
+    assert lost["urgent"] and lost["kind"] == "info"
+    moved = out[-1]["summary"]["final_tcp"]["position"][0] - HOME_X
+    assert -1e-3 < moved < 0.25  # stopped well short of the 30 cm
+    assert control["tcp_speed"] < 1e-3 and control["shutdown"] == "coordinator finished"
+
+
+def test_lost_coordinator_makes_control_hold(tmp_path: Path, port: int) -> None:
+    with nodes("0 move forward 30 cm\n30 move up\n", tmp_path, port) as n:
+        n["coordinator"].read_until("moving forward thirty centimeters")
+        n["coordinator"].proc.send_signal(signal.SIGKILL)
+        n["control"].read_until('"hold": "lost the coordinator"')
+        time.sleep(1.0)  # held in real time
+        n["control"].proc.send_signal(signal.SIGTERM)
+        control = n["control"].finish()[-1]["exit"]
+        assert n["perception"].finish() == [] and n["perception"].proc.returncode == 3
+    assert control["holding"] == "lost the coordinator" and control["shutdown"] is None
+    assert control["tcp_speed"] < 5e-3
+    assert control["tcp"][0] - HOME_X < 0.25
