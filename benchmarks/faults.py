@@ -27,7 +27,7 @@ from comanip.experiments.faults import APPLIES, FAULTS
 
 METHODS = ("compliance", "voice", "wrist", "predefined", "hybrid")
 # Trial time [s] at which each method's robot is moving (wrist: following has begun).
-FAULT_TIME_S = {"compliance": 7.0, "voice": 3.0, "wrist": 7.0, "predefined": 4.0,
+FAULT_TIME_S = {"compliance": 7.0, "voice": 2.0, "wrist": 7.0, "predefined": 4.0,
                 "hybrid": 7.0}
 LETS_GO_LIMIT_S = 30.0  # operator_lets_go: the trial cannot finish; stop it after this
 SAFE_WITHIN_S = 0.3

@@ -45,6 +45,10 @@ tcp:
   # under ISO/TS 15066's quasi-static limit for the hand (140 N).
   brake_n_s_per_m: 300.0
   brake_max_n: 40.0
+  # While following the wrist, the impedance reference stays within this of the TCP [m]:
+  # normal following lags by up to 5.4 cm (3.3 N at 50 N/m); held by a snag, the spring
+  # cannot wind up past 5 N, nor throw the arm after the reference when it lets go.
+  reference_lead_m: 0.1
 
 workspace:
   # The box the TCP must stay in [m], base frame: the node refuses MOVE targets outside

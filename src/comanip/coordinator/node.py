@@ -110,6 +110,7 @@ class ControllerNode:
         self.safety = loop.safety
         self.safety.listeners.append(self._on_safety)
         self._source = "text"  # the channel of the command being begun
+        self._lead_clamped = False
         loop.pre_tick.append(self._on_tick)
 
     # --- inputs ----------------------------------------------------------------------
@@ -472,6 +473,21 @@ class ControllerNode:
         self.manager.ik.reset(state.q)
         self.wrist_following = True
 
+    def _limit_lead(self, state: RobotState) -> None:
+        """Keep the wrist reference within the safety layer's lead of the TCP: when something
+        holds the arm (a snag, a hand), the reference waits instead of winding the spring up
+        (released, the arm would spring after it). Normal following lags by up to 5 cm."""
+        lead = self.wrist.reference - state.tcp_position
+        distance = float(np.linalg.norm(lead))
+        limit = self.safety.cfg.tcp.reference_lead_m
+        clamped = distance > limit
+        if clamped:
+            self.wrist.reference[:] = state.tcp_position + lead * (limit / distance)
+            self.wrist.velocity[:] = 0.0  # the reference no longer moves freely
+            if not self._lead_clamped:
+                self.safety.record(state.t, "reference_lead", lead_m=distance)
+        self._lead_clamped = clamped
+
     def _follow(self, state: RobotState) -> None:
         # The safety layer's speed scale slows (or freezes) the reference with everything else.
         event = self.wrist.update(state.t, self.loop.backend.dt, max(self.safety.speed_scale, 0.0))
@@ -480,6 +496,7 @@ class ControllerNode:
             self._say(state.t, event.text, ReplyKind.INFO, urgent=urgent)
             if urgent:
                 self.safety.record(state.t, f"wrist_{event.state.value}")
+        self._limit_lead(state)
         imp = self.manager.impedance
         velocity = self.wrist.velocity
         imp.set_reference_pose(self.wrist.reference, self._wrist_quat)

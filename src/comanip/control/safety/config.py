@@ -72,11 +72,13 @@ class TcpLimits:
     margin_mps: float = 0.02
     brake_n_s_per_m: float = 300.0
     brake_max_n: float = 40.0
+    reference_lead_m: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("robot_led_mps", "hand_guided_mps", "following_mps"):
             _check(f"tcp.{name}", getattr(self, name), 0.0, 3.0, open_lo=True)
         _check("tcp.margin_mps", self.margin_mps, 0.0, 0.2)
+        _check("tcp.reference_lead_m", self.reference_lead_m, 0.0, 1.0, open_lo=True)
         _check("tcp.brake_n_s_per_m", self.brake_n_s_per_m, 0.0, 1000.0)
         _check("tcp.brake_max_n", self.brake_max_n, 0.0, 150.0)
 
