@@ -66,7 +66,7 @@ def test_decoded_arrays_are_owned_and_writable() -> None:
 
 def test_other_type_version_or_garbage_is_refused_by_name() -> None:
     payload = codec.encode(m.ClockTick(0.5, 0.01))
-    wrong = r"not a comanip.ClockAck v1 .* got comanip.ClockTick v1"
+    wrong = r"not a comanip.ClockAck v2 .* got comanip.ClockTick v1"
     with pytest.raises(codec.CodecError, match=wrong):
         codec.decode(m.ClockAck, payload)
     newer = payload.replace(struct.pack("<H", 1), struct.pack("<H", 2), 1)

@@ -16,6 +16,11 @@ from typing import IO, Any
 import pytest
 
 from comanip.coordinator.console import parse_script, run_script
+from comanip.core import topics
+from comanip.core.messages import ClockAck, ClockTick, CommandRequest
+from comanip.nodes.perception import PerceptionNode
+from comanip.transport.config import TransportConfig
+from comanip.transport.zenoh_bus import ZenohBus
 
 pytest.importorskip("zenoh")
 
@@ -111,6 +116,41 @@ def test_three_processes_equal_one(tmp_path: Path, port: int) -> None:
     assert control[-1]["exit"]["holding"] is None
     assert n["perception"].proc.returncode == 0 and heard == []
     assert any("moved left ten centimeters" in line for line in n["perception"].lines)
+
+
+class OvertakenPerception(PerceptionNode):
+    """Acknowledges a tick first and sends its commands 50 ms later: the ack overtakes them."""
+
+    def _on_tick(self, tick: ClockTick) -> None:
+        due = [e for e in self.pending if e[0] < tick.t + tick.period - 1e-9]
+        self.pending = self.pending[len(due):]
+        ack = ClockAck(tick.t, self.name, done=not self.pending, sent=self.sent + len(due))
+        self.bus.publish(topics.CLOCK_ACK, ack)
+        if due:
+            time.sleep(0.05)
+        for t, text in due:
+            self._publish(CommandRequest(t, text=text))
+
+
+def test_clock_waits_for_inputs_an_ack_overtook(tmp_path: Path, port: int) -> None:
+    script = "0 move forward\n1.5 close the gripper\n"
+    control = Node("control", port)
+    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
+    bus = ZenohBus(TransportConfig(connect=(f"tcp/127.0.0.1:{port}",)), "perception")
+    try:
+        perception = OvertakenPerception(bus, parse_script(script))
+        assert perception.run() == 0
+        out = coordinator.finish()
+        control.finish()
+    finally:
+        bus.close()
+        for node in (control, coordinator):
+            if node.proc.poll() is None:
+                node.proc.kill()
+    alone = run_script(parse_script(script))
+    assert out[-1]["summary"]["replies"] == alone["replies"]
+    closing = next(r for r in alone["replies"] if r["text"] == "closing the gripper")
+    assert closing["t"] == 1.5  # at its stamp, not a sync period later
 
 
 def test_lost_perception_stops_and_holds(tmp_path: Path, port: int) -> None:

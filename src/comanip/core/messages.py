@@ -138,11 +138,16 @@ class ClockTick:
 
 @dataclass(frozen=True)
 class ClockAck:
-    """A node has published everything stamped before t + period; done: nothing more follows."""
+    """A node has published everything stamped before t + period; done: nothing more follows.
+
+    sent counts the inputs (commands, wrist poses) it has published so far: the clock
+    waits until that many have arrived, as an ack may overtake them on another route.
+    """
 
     t: float
     node: str
     done: bool = False
+    sent: int = 0
 
 
 @dataclass(frozen=True)

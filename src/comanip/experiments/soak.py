@@ -17,7 +17,9 @@ of (time, command) said to the node and a list of (time, fault, size in [0, 1]) 
 Checked every tick: the sent torque is finite, within Franka's torque and torque-rate
 limits; joints within their ranges and velocity limits; the TCP within the workspace box
 (plus the soft wall's give) and no faster than its mode's limit plus what the brake lets a
-pushing hand add. And every fault that must lead to an intervention is found in the log
+pushing hand add (during the push, and the spring-back of a stiff hold after it: a 47 N
+shove on the position controller springs back at 0.35 m/s, which a 40 N brake cannot
+stop). And every fault that must lead to an intervention is found in the log
 (stale commands -> "commands", a bystander inside S_p -> "ssm", ...). Violations are
 collected, not raised, so that a run reports all of them.
 """
@@ -54,6 +56,7 @@ FAULTS = ("stale_commands", "torque_nan", "person", "speech_crash", "overrun", "
           "wrist_dropout", "wrist_jump")
 CAMERA_PERIOD_S = 1.0 / 30.0
 GENTLE_PUSH_N = 10.0
+SPRING_BACK_S = 0.3
 
 
 @dataclass
@@ -108,6 +111,7 @@ class Episode:
         self._speech_dead_until = -math.inf
         self._speech_typed_at = math.inf
         self._push: tuple[float, np.ndarray] | None = None  # (until, force)
+        self._pushed = (-math.inf, 0.0)  # (until, force [N]): the speed bound's allowance
         self._wrist_off_until = -math.inf
         self._wrist_jump = False
         self._next_frame = 0.0
@@ -182,9 +186,13 @@ class Episode:
             if self._person[1] < static_separation_m(self.safety.cfg.ssm) - 0.01:
                 self._expect(t, 0.04, "ssm", name)  # the next tracker frame
         elif name == "speech_crash":
+            beat = self.safety.watchdogs.get("heartbeat:speech")
+            if beat is not None and beat.armed and not beat.expired(t):
+                # (Not after a typed command released it: a source already given up for
+                # dead cannot die again until it beats.)
+                self._expect(t, w.heartbeat_s + 0.002, "heartbeat:speech", name)
             self._speech_dead_until = t + 2.0 * size + 0.3
             self._speech_typed_at = t + 2.0 * size
-            self._expect(t, w.heartbeat_s + 0.002, "heartbeat:speech", name)
         elif name == "overrun":
             self.clock.late_reads = 2 * (1 + int(39 * size))
             if self.clock.late_reads >= 2 * w.overrun_trip_ticks:
@@ -196,6 +204,9 @@ class Episode:
             force = direction * (40.0 + 20.0 * (size - 0.7) / 0.3 if hard else GENTLE_PUSH_N * size)
             self._push = (t + (0.3 if hard else 2.0 * size), force)
             self.robot.push(force)
+            # A shove deflects a stiff hold about a centimetre, which springs back when it
+            # ends: the allowance lasts SPRING_BACK_S longer than the push.
+            self._pushed = (self._push[0] + SPRING_BACK_S, float(np.linalg.norm(force)))
             if hard:
                 self._expect(t, 0.1, "force", name)
         elif name == "wrist_dropout":
@@ -251,7 +262,7 @@ class Episode:
         limit = cfg.tcp.limit(self.safety.mode)
         r.peak_speed_ratio = max(r.peak_speed_ratio, speed / limit)
         # A pushing hand can add what the brake's gain gives it above the braked limit.
-        pushed = 0.0 if self._push is None else float(np.linalg.norm(self._push[1]))
+        pushed = self._pushed[1] if t <= self._pushed[0] else 0.0
         bound = limit + cfg.tcp.margin_mps + pushed / cfg.tcp.brake_n_s_per_m + 0.02
         if speed > bound:
             r.violations.append(f"t={t:.3f}: TCP {speed:.3f} m/s in {self.safety.mode} "

@@ -122,6 +122,8 @@ class Coordinator:
             raise ValueError(f"`clock` must be one of {CLOCKS}, got {clock!r}")
         self.bus, self.clock, self.emit = bus, clock, emit
         self.sync = {name: -1.0 for name in sync}  # node -> last acknowledged clock time
+        self._sent = {name: 0 for name in sync}  # node -> inputs it says it has published
+        self._received = 0  # inputs (commands, wrist poses) arrived
         self.done: set[str] = set()
         self.release = InputRelease(by_time=clock == "sim")
         self.shutdown: Shutdown | None = None
@@ -129,8 +131,8 @@ class Coordinator:
         self._newest = -1
         self._wall_timeout_s = wall_timeout_s
         bus.subscribe(topics.ROBOT_STATE, self._on_sample)
-        bus.subscribe(topics.COMMANDS, self.release.command)
-        bus.subscribe(topics.WRIST_POSE, self.release.wrist_pose)
+        bus.subscribe(topics.COMMANDS, self._counted(self.release.command))
+        bus.subscribe(topics.WRIST_POSE, self._counted(self.release.wrist_pose))
         bus.subscribe(topics.CLOCK_ACK, self._on_ack)
         bus.subscribe(topics.SHUTDOWN, self._on_shutdown)
         bus.subscribe(topics.SAFETY, self._on_safety)
@@ -183,9 +185,16 @@ class Coordinator:
         for listener in self.setpoint_listeners:
             listener(sp)
 
+    def _counted(self, on_input: Callable[[Any], None]) -> Callable[[Any], None]:
+        def count(message: Any) -> None:
+            self._received += 1
+            on_input(message)
+        return count
+
     def _on_ack(self, ack: ClockAck) -> None:
         if ack.node in self.sync:
             self.sync[ack.node] = max(self.sync[ack.node], ack.t)
+            self._sent[ack.node] = max(self._sent[ack.node], ack.sent)
             if ack.done:
                 self.done.add(ack.node)
 
@@ -219,7 +228,9 @@ class Coordinator:
 
     # --- the clock ------------------------------------------------------------------
     def _synced(self, t: float) -> bool:
-        return all(acked >= t - 1e-9 or name in self.done for name, acked in self.sync.items())
+        """Every synced node acknowledged t, and what they say they sent has arrived."""
+        acked = all(at >= t - 1e-9 or name in self.done for name, at in self.sync.items())
+        return acked and self._received >= sum(self._sent[name] for name in self.sync)
 
     def _sync(self, t: float, timeout_s: float) -> None:
         tick = ClockTick(t, SYNC_PERIOD_S)

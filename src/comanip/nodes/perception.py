@@ -30,6 +30,7 @@ class PerceptionNode:
         self.say = say or (lambda text: print(text, flush=True))
         self.shutdown: str | None = None
         self.coordinator_lost = False
+        self.sent = 0  # commands published (the clock ack says how many)
         bus.subscribe(topics.CLOCK, self._on_tick)
         bus.subscribe(topics.REPLIES, self._on_reply)
         bus.subscribe(topics.SHUTDOWN, self._on_shutdown)
@@ -39,14 +40,18 @@ class PerceptionNode:
     def _publish_until(self, t_end: float) -> None:
         while self.pending and self.pending[0][0] < t_end - 1e-9:
             t, text = self.pending.pop(0)
-            self.bus.publish(topics.COMMANDS, CommandRequest(t, text=text))
+            self._publish(CommandRequest(t, text=text))
+
+    def _publish(self, request: CommandRequest) -> None:
+        self.bus.publish(topics.COMMANDS, request)
+        self.sent += 1
 
     def _on_tick(self, tick: ClockTick) -> None:
         if self.clock != "sim":
             return
         self._publish_until(tick.t + tick.period)
-        # After the commands, on the same session: the coordinator gets them first.
-        self.bus.publish(topics.CLOCK_ACK, ClockAck(tick.t, self.name, done=not self.pending))
+        self.bus.publish(topics.CLOCK_ACK,
+                         ClockAck(tick.t, self.name, done=not self.pending, sent=self.sent))
 
     def _on_reply(self, reply: Reply) -> None:
         self.say(f"[{reply.t:7.2f} s] robot ({reply.kind.value}): {reply.text}")
@@ -75,8 +80,7 @@ class PerceptionNode:
                 line = typed.get()
                 if line is None:
                     return 0
-                self.bus.publish(topics.COMMANDS,
-                                 CommandRequest(time.monotonic() - start, text=line))
+                self._publish(CommandRequest(time.monotonic() - start, text=line))
         return 0
 
 

@@ -96,7 +96,7 @@ SCHEMAS: dict[type, Schema] = {
             ("feedforward", _vec(7)), ("filters", _vec(4)), ("joint_q", _vec(7)),
             ("joint_dq", _vec(7)), ("joint_ddq", _vec(7)), ("gripper", STR))),
         Schema(m.ClockTick, 1, (("t", F64), ("period", F64))),
-        Schema(m.ClockAck, 1, (("t", F64), ("node", STR), ("done", BOOL))),
+        Schema(m.ClockAck, 2, (("t", F64), ("node", STR), ("done", BOOL), ("sent", I64))),
         Schema(m.Shutdown, 1, (("t", F64), ("reason", STR))),
     )
 }  # fmt: skip

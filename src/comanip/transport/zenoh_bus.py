@@ -4,8 +4,9 @@ Each topic is the key `<namespace>/<topic name>`; payloads are `comanip.transpor
 bytes. Zenoh delivers on its own threads; `ZenohBus` decodes there and queues, and the
 node's thread runs the callbacks in `spin()`, so a node's state is only touched by its own
 thread (and the controller node stays on its loop's clock). All publishers are express
-and of one priority, so messages from one node arrive in the order it sent them (the
-simulated-clock handshake relies on that).
+and of one priority. Messages of different keys can still arrive out of order (peers
+routed both directly and through a router), so the simulated-clock handshake counts
+what was sent rather than trusting the order (ClockAck.sent).
 
 Liveliness: every node declares the token `<namespace>/alive/<role>` (`announce()`, once
 it has subscribed); `watch()` reports
