@@ -42,6 +42,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import gc  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
@@ -53,6 +54,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import comanip.sim.backend as sim_backend  # noqa: E402
+import comanip.sim.cosim as cosim  # noqa: E402
 from comanip.control.loop import ControlLoop  # noqa: E402
 from comanip.control.manager import ControllerManager  # noqa: E402
 from comanip.control.motions import LinearMotion  # noqa: E402
@@ -66,7 +68,7 @@ class _StepTimer:
 
     def __init__(self) -> None:
         self.ns = 0
-        self._step1, self._step2 = mujoco.mj_step1, mujoco.mj_step2
+        self._step1, self._step2, self._step = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
 
     def module(self) -> types.ModuleType:
         proxy = types.ModuleType("mujoco_timed")
@@ -83,6 +85,12 @@ class _StepTimer:
             self._step2(m, d)
             self.ns += clock() - t0
 
+        def mj_step(m: mujoco.MjModel, d: mujoco.MjData) -> None:  # the co-simulated cell
+            t0 = clock()
+            self._step(m, d)
+            self.ns += clock() - t0
+
+        proxy.mj_step = mj_step  # type: ignore[attr-defined]
         proxy.mj_step1 = mj_step1  # type: ignore[attr-defined]
         proxy.mj_step2 = mj_step2  # type: ignore[attr-defined]
         return proxy
@@ -114,17 +122,25 @@ def _linear() -> ControlLoop:
     return _start_line(loop, (0.1, 0.1, -0.1))
 
 
-def _cell_loop() -> ControlLoop:
+def _cell_loop(ply_timestep: float = 0.001) -> ControlLoop:
     # Imported here: the workcell module is optional to the robot-only scenarios.
+    from comanip.sim.cosim import robot_for
     from comanip.sim.workcell import Workcell, load_workcell_config
 
-    cell = Workcell.build(load_workcell_config(scene="no_obstacle"), robot_spec())
-    robot = SimRobot(cell.model, cell.data, keyframe="close_to_pick")
+    cfg = load_workcell_config(scene="no_obstacle")
+    cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
+                                                               ply_timestep=ply_timestep))
+    spec = robot_spec()
+    robot = robot_for(Workcell.build(cfg, spec), spec)
     return ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))
 
 
-def _cell_line() -> ControlLoop:
-    loop = _start_line(_cell_loop(), (0.0, 0.1, 0.0))
+def _cosim_loop() -> ControlLoop:
+    return _cell_loop(0.002)
+
+
+def _cell_line(ply_timestep: float = 0.001) -> ControlLoop:
+    loop = _start_line(_cell_loop(ply_timestep), (0.0, 0.1, 0.0))
     robot = loop.backend
     count = [0]
 
@@ -142,7 +158,7 @@ def _run(scenario: Scenario, timed: bool) -> tuple[float, float]:
     timer = _StepTimer()
     loop = scenario.build()
     if timed:
-        sim_backend.mujoco = timer.module()  # type: ignore[assignment]
+        sim_backend.mujoco = cosim.mujoco = timer.module()  # type: ignore[assignment]
     try:
         tick = loop.tick
         gc.collect()
@@ -151,7 +167,7 @@ def _run(scenario: Scenario, timed: bool) -> tuple[float, float]:
             tick()
         total = time.perf_counter_ns() - t0
     finally:
-        sim_backend.mujoco = mujoco
+        sim_backend.mujoco = cosim.mujoco = mujoco
     return total / scenario.ticks / 1e3, timer.ns / scenario.ticks / 1e3
 
 
@@ -179,6 +195,8 @@ def main() -> None:
         Scenario("linear (position)", _linear, int(1600 * scale)),
         Scenario("cell hold (position)", _cell_loop, int(1000 * scale)),
         Scenario("cell line (position)", _cell_line, int(800 * scale)),
+        Scenario("co-sim hold (ply 2 ms)", _cosim_loop, int(1000 * scale)),
+        Scenario("co-sim line (ply 2 ms)", lambda: _cell_line(0.002), int(800 * scale)),
     ]
     _run(Scenario("warm-up", _linear, 50), timed=False)  # numba caches, imports
     print(f"us per tick, median of {repeats} runs (MuJoCo {mujoco.__version__})")

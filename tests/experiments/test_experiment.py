@@ -40,10 +40,12 @@ REQUIRED = (
 
 @pytest.mark.slow
 def test_the_papers_orderings_hold(experiment: dict[str, Any]) -> None:
+    import dataclasses
+
     from comanip.experiments.metrics import TrialMetrics, aggregate
 
-    metrics = [TrialMetrics.from_json({k: v for k, v in t.items()
-                                       if k not in ("wall_s", "sim_s", "real_time_factor")})
+    names = {f.name for f in dataclasses.fields(TrialMetrics)}  # not the run figures
+    metrics = [TrialMetrics.from_json({k: v for k, v in t.items() if k in names})
                for t in experiment["trials"]]
     checks = check_orderings(aggregate(metrics))
     required = [c for c in checks if any(name in c.name for name in REQUIRED)]

@@ -23,7 +23,7 @@ def test_a_small_sweep_on_ray_equals_local_processes() -> None:
         result = run_trial(spec.method, spec.scene, spec.seed,
                            operator_config=load_operator_config(time_limit_s=1.5))
         data = result.to_json()
-        for key in ("wall_s", "real_time_factor"):
+        for key in ("wall_s", "real_time_factor", "stepping_real_time_factor"):
             data.pop(key)
         return data
 

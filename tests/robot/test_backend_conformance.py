@@ -6,6 +6,7 @@ fake_franky.py): the same checks, so the controllers see the same interface on b
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
@@ -21,7 +22,9 @@ from comanip.robot.backend import GripperStatus, RobotBackend
 from comanip.robot.franka import FrankaRobot
 from comanip.robot.kinematics import ArmModel
 from comanip.sim.backend import SimRobot
-from comanip.sim.world import build_robot_world
+from comanip.sim.cosim import CoupledRobot
+from comanip.sim.workcell import Workcell, load_workcell_config
+from comanip.sim.world import build_robot_world, robot_spec
 
 
 @dataclass
@@ -37,6 +40,17 @@ def sim(fake: ModuleType) -> Subject:
     return Subject(robot, lambda f: robot.push(f))
 
 
+def cosim(fake: ModuleType) -> Subject:
+    """The arm of the co-simulated workcell (ply at 2 ms), the ply let go of."""
+    cfg = load_workcell_config()
+    cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, ply_timestep=0.002))
+    spec = robot_spec()
+    cell = Workcell.build(cfg, spec)
+    robot = CoupledRobot(spec, cell)
+    cell.set_grip(False)
+    return Subject(robot, lambda f: robot.push(f))
+
+
 def franka(fake: ModuleType) -> Subject:
     franky, world = fake.make_franky()
     robot = FrankaRobot("fake", franky=franky, clock=world.clock.now, sleep=world.clock.sleep)
@@ -47,7 +61,7 @@ def franka(fake: ModuleType) -> Subject:
     return Subject(robot, push)
 
 
-@pytest.fixture(params=[sim, franka], ids=["sim", "franka"])
+@pytest.fixture(params=[sim, cosim, franka], ids=["sim", "cosim", "franka"])
 def subject(request: pytest.FixtureRequest, fake_franky: ModuleType) -> Subject:
     return request.param(fake_franky)
 

@@ -83,6 +83,15 @@ ply:
 
 physics:
   timestep: 0.001           # the FR3's 1 kHz torque loop
+  # The ply's world steps at this period, the arm, controller and gripper at `timestep` in a
+  # world of their own, coupled through the grip's forces (sim/cosim.py); 0.001: one world.
+  # A ply step costs the same at 1 and 2 ms (its stiffness matrix is rebuilt every step), so
+  # 0.002 steps a trial at 1.34-1.62x real time instead of 0.9-1.0x, with the same forces
+  # to 5 % (tests/sim/test_cosim.py) and 4 of 5 methods succeeding alike. Not the default:
+  # in wrist trials (the hands hold the far edge 5 cm inside the ply's length) the sheet at
+  # 2 ms buckles upwards over the mold and holds the gripper 8 cm high (seed 0, both
+  # scenes); at 1 ms it sags and lies down.
+  ply_timestep: 0.001
   # integrator is always "discrete" (elastic2d is refused by implicit/implicitfast); PGS and
   # noslip are refused with a discrete flex. Chosen from benchmarks/workcell.py.
   solver: CG                # Newton: 1.2-1.7x slower per step here (benchmarks/workcell.py)

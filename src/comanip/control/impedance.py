@@ -9,9 +9,11 @@ stiffness [tx, ty, tz, rx, ry, rz] in N/m and Nm/rad, damping D_ii = factor_i 2 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from comanip.control import impedance_law as law
@@ -20,12 +22,24 @@ FILTER_KEYS = ("nullspace", "stiffness", "pose", "wrench")
 PINV_DAMPING = 0.2  # lambda of the reference's damped pseudo-inverse
 
 
+@njit(cache=True, nogil=True)
+def _all_finite(arr: np.ndarray) -> bool:
+    for x in arr:
+        if not math.isfinite(x):
+            return False
+    return True
+
+
 def _vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
     """Return value as a float64 vector of the given size, or raise naming the parameter."""
-    arr = np.asarray(value, dtype=np.float64)
+    # (Setters run every tick while following: a float64 vector skips the conversion.)
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value
+    else:
+        arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (size,):
         raise ValueError(f"`{name}` must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not _all_finite(arr):
         raise ValueError(f"`{name}` must be finite, got {arr.tolist()}")
     return arr
 
@@ -38,7 +52,7 @@ def _non_negative(name: str, arr: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def _unit_quaternion(name: str, value: ArrayLike) -> NDArray[np.float64]:
     quat = _vector(name, value, 4)
-    norm = float(np.linalg.norm(quat))
+    norm = math.sqrt(float(quat @ quat))
     if abs(norm - 1.0) > 1e-3:
         raise ValueError(f"`{name}` must be a unit quaternion [x, y, z, w], norm is {norm:.6f}")
     return quat

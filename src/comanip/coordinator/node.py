@@ -9,6 +9,7 @@ failed, or refused with the reason, in which case nothing moves.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -111,6 +112,7 @@ class ControllerNode:
         self.safety.listeners.append(self._on_safety)
         self._source = "text"  # the channel of the command being begun
         self._lead_clamped = False
+        self._follow_wrench = np.zeros(6)  # the feed-forward wrench of wrist following
         loop.pre_tick.append(self._on_tick)
 
     # --- inputs ----------------------------------------------------------------------
@@ -478,7 +480,7 @@ class ControllerNode:
         holds the arm (a snag, a hand), the reference waits instead of winding the spring up
         (released, the arm would spring after it). Normal following lags by up to 5 cm."""
         lead = self.wrist.reference - state.tcp_position
-        distance = float(np.linalg.norm(lead))
+        distance = math.sqrt(float(lead @ lead))
         limit = self.safety.cfg.tcp.reference_lead_m
         clamped = distance > limit
         if clamped:
@@ -514,8 +516,8 @@ class ControllerNode:
         # absolute TCP velocity (a lag of D v / K: 8 cm at 0.3 m/s and 50 N/m) and the
         # joints' dry friction holds the TCP back by F / K. Cancel both while the
         # reference moves; at rest the feed-forward is zero.
-        wrench = np.zeros(6)
-        wrench[:3] = imp.damping[:3] * velocity
+        wrench = self._follow_wrench
+        np.multiply(imp.damping[:3], velocity, out=wrench[:3])
         imp.apply_wrench(wrench)
         # Friction feed-forward towards where the IK trajectory wants the joints to go (its
         # velocity plus a pull-in of the joint error): moving, it cancels the drag; at rest

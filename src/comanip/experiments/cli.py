@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import Any
@@ -16,11 +17,17 @@ SCENES = ("no_obstacle", "obstacle")
 
 def _trial(args: argparse.Namespace) -> int:
     from comanip.experiments.trial import run_trial
+    from comanip.sim.workcell import load_workcell_config
 
     try:
         voice = _voice(args)
+        cell = load_workcell_config(scene=args.scene)
+        if args.ply_timestep is not None:  # the co-simulation (sim/cosim.py)
+            cell = dataclasses.replace(cell, physics=dataclasses.replace(
+                cell.physics, ply_timestep=args.ply_timestep))
         result = run_trial(args.method, args.scene, args.seed, speech=args.speech,
-                           voice=voice, faults=args.fault, taps=trial_taps(args, voice))
+                           voice=voice, faults=args.fault, taps=trial_taps(args, voice),
+                           workcell_config=cell)
     except ComanipError as exc:
         print(json.dumps({"error": str(exc)}))
         return 2
@@ -34,7 +41,8 @@ def _trial(args: argparse.Namespace) -> int:
         print(f"{args.method} / {args.scene} (seed {args.seed}) {verdict}; time {time_s}, "
               f"path {m.path_m:.2f} m, force mean {m.force_mean_n:.1f} N peak "
               f"{m.force_peak_n:.1f} N, {m.n_commands} commands; simulated {result.sim_s:.1f} s "
-              f"in {result.wall_s:.1f} s ({result.real_time_factor:.2f}x real time)")
+              f"in {result.wall_s:.1f} s ({result.real_time_factor:.2f}x real time; stepping "
+              f"{result.stepping_real_time_factor:.2f}x)")
         extra = m.extra
         if extra.get("speech_utterances"):
             print(f"speech: {extra['speech_exact']:.0f}/{extra['speech_utterances']:.0f} "
@@ -91,7 +99,8 @@ def _experiment(args: argparse.Namespace) -> int:
     run = summary["run"]
     print(f"{len(summary['trials']) - len(failed)}/{len(summary['trials'])} trials succeeded "
           f"in {run['wall_time_s']:.0f} s wall ({run['real_time_factor']}x real time per "
-          f"process); report: {summary['paths']['report']}")
+          f"process, stepping {run['stepping_real_time_factor']}x); "
+          f"report: {summary['paths']['report']}")
     return 0 if not failed else 1
 
 
@@ -126,6 +135,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="inject a fault at trial time T_S [s] (repeatable): camera_dropout, "
                         "wrist_jump, second_person, operator_lets_go, ply_snag, asr_garbage, "
                         "speech_engine_crash, torque_nan, stale_commands")
+    t.add_argument("--ply-timestep", type=float, default=None, metavar="S",
+                   help="step the ply's world at this period against the arm's 1 ms (co-"
+                        "simulation; 0.002: about 1.5x faster; default: the workcell config)")
     add_trial_outputs(t)
     t.set_defaults(func=_trial)
     e = subparsers.add_parser("experiment", help="the paper's experiment: methods x scenes x reps")

@@ -195,7 +195,13 @@ class Operator:
         self._edge_yaw0: float | None = None
         self._yaw = 0.0
         self._lagging = np.zeros(3)
-        self._hand_body = cell.model.body(cell.cfg.hand_body).id
+        # The hands act at the ply world's rate (every tick in one world, every other with
+        # the 2 ms ply of the co-simulation): between its steps nothing they do is felt.
+        self.hand_every = max(1, round(float(cell.model.opt.timestep) / node.loop.backend.dt))
+        self.dt = self.hand_every * node.loop.backend.dt  # the hands' period [s]
+        self._ticks = 0
+        self._felt = 0
+        self._pushing = False  # a hand on the gripper (placing by hand)
         # What the hands feel, read after each physics step: between mj_step1 and mj_step2
         # (where tick() runs) the constraint forces are not yet solved for this step.
         self._hand_force = np.zeros(3)
@@ -260,7 +266,7 @@ class Operator:
         """Aim the hands (mocap); the hands follow on the workcell's arm springs, so a pull
         on the ply moves them as it would a person's hands."""
         # A hand does not teleport: the aim moves at most at a brisk arm speed.
-        step = self.cfg.hand_max_speed_mps * self.cell.model.opt.timestep
+        step = self.cfg.hand_max_speed_mps * self.dt
         for i, target in enumerate((left, right)):
             delta = target - self._hands[i]
             norm = float(np.linalg.norm(delta))
@@ -273,7 +279,9 @@ class Operator:
         return float(np.linalg.norm(self._hand_force))
 
     def _feel(self, state: RobotState, command: object) -> None:
-        self._hand_force = self.cell.hand_forces().sum(axis=0)
+        if self._felt % self.hand_every == 0:
+            self._hand_force = self.cell.hand_forces().sum(axis=0)
+        self._felt += 1
 
     def edge_yaw(self, state: RobotState | None = None) -> float:
         """Yaw [rad] of the gripped edge relative to its start: a person keeps the sheet
@@ -380,14 +388,16 @@ class Operator:
             self.t_begin = state.t
         t = state.t
         self._deliver_speech(t)
-        self.edge_yaw(state)
-        self.move_hands(t, state)
+        if self._ticks % self.hand_every == 0:
+            self.edge_yaw(state)
+            self.move_hands(t, state)
+        self._ticks += 1
         if t + 1e-9 >= self._next_tick:
             self._next_tick = t + DECISION_PERIOD_S
             self.decide(t, state)
 
     def move_hands(self, t: float, state: RobotState) -> None:
-        """Per tick: where the hands are (default: carry the plan's anchor)."""
+        """Every hand period: where the hands are (default: carry the plan's anchor)."""
         if self.plan is not None:
             self.anchor = self.plan.at(t)
             self.set_hands(*self.hands_for(self.anchor, self.carry_reach(),
@@ -397,7 +407,7 @@ class Operator:
         """Hands follow a robot-led edge, carrying the sheet, with a human lag."""
         left, right = self.hands_for(state.tcp_position, self.carry_reach(),
                                      self.lift_for(state.tcp_position))
-        a = min(1.0, self.cell.model.opt.timestep / self.cfg.follow_time_constant_s)
+        a = min(1.0, self.dt / self.cfg.follow_time_constant_s)
         self.set_hands(self._hands[0] + a * (left - self._hands[0]),
                        self._hands[1] + a * (right - self._hands[1]))
 
@@ -439,11 +449,11 @@ class PullingHands(Operator):
         return self._seen[-delay] if len(self._seen) >= delay else state.tcp_position
 
     def steer(self, t: float, state: RobotState) -> None:
-        """Per tick: aim the hands so that the sheet pulls the edge onto the plan."""
+        """Every hand period: aim the hands so that the sheet pulls the edge onto the plan."""
         if self.plan is None:
             return
         if self.pull_force > self.cfg.max_pull_n:
-            self.plan.t0 += self.cell.model.opt.timestep  # ease off: pause the movement
+            self.plan.t0 += self.dt  # ease off: pause the movement
         self.anchor = self.plan.at(t)
         lag = self.anchor - self._lagging
         norm = float(np.linalg.norm(lag))
@@ -462,7 +472,7 @@ class PullingHands(Operator):
                                            self.lift_for(self.anchor)))
             velocity = state.jacobian[:3] @ state.dq
             error = self._aim - state.tcp_position
-            dt = self.cell.model.opt.timestep
+            dt = self.dt
             if np.linalg.norm(error) > self.cfg.correction_deadband_m / 2:
                 # If the edge does not come, the person pushes harder (and lets go of it
                 # once it is in place): an integral term, limited with the total force.
@@ -476,10 +486,13 @@ class PullingHands(Operator):
                 force *= self.cfg.max_push_n / norm
                 self._effort *= min(1.0, self.cfg.max_push_n / max(
                     float(np.linalg.norm(self._effort)), 1e-9))
-            self.cell.data.xfrc_applied[self._hand_body, :3] = force
+            self.node.loop.backend.push(force)
+            self._pushing = True
             return
         self.set_hands(*self.hands_for(aim, reach, self.lift_for(aim)))
-        self.cell.data.xfrc_applied[self._hand_body, :3] = 0.0
+        if self._pushing:
+            self.node.loop.backend.push(np.zeros(3))
+            self._pushing = False
 
     def decide_guide(self, t: float, state: RobotState) -> None:
         """Each look while placing: where the person believes the mark is (noisy)."""
@@ -562,8 +575,12 @@ class WristOperator(Operator):
             right = self.anchor + self.wrist_offset
             left = right - np.array([0.0, self.ply_width_m, 0.0])
             self.set_hands(left, right)
+
+    def tick(self, state: RobotState) -> None:
+        """As the base, plus the camera every tick (frames and their latency on time)."""
+        super().tick(state)
         if self.camera_on:
-            self._camera(t)
+            self._camera(state.t)
 
     def _camera(self, t: float) -> None:
         if t + 1e-9 >= self._next_frame:

@@ -431,10 +431,12 @@ def _markdown(
         f"- Repetitions per cell: {'/'.join(map(str, reps))} ({len(metrics)} trials)",
         f"- Seed: {run_info.get('seed', 'n/a')}",
         f"- Wall time: {_fmt(run_info.get('wall_time_s'), 4)} s",
-        f"- Real-time factor: {_fmt(run_info.get('real_time_factor'))}",
+        f"- Real-time factor: {_fmt(run_info.get('real_time_factor'))} per process, trial time"
+        f" over the whole call; stepping alone "
+        f"{_fmt(run_info.get('stepping_real_time_factor'))}",
         f"- Versions: {', '.join(f'{k} {v}' for k, v in versions.items()) or 'n/a'}",
     ]
-    shown = {"seed", "wall_time_s", "real_time_factor", "versions"}
+    shown = {"seed", "wall_time_s", "real_time_factor", "stepping_real_time_factor", "versions"}
     lines += [f"- {k}: {json.dumps(_jsonable(v))}" for k, v in run_info.items() if k not in shown]
     lines += [
         "",

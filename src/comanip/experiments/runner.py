@@ -64,6 +64,10 @@ def _run(spec: TrialSpec, speech: str = "typed", voice: VoiceConfig | None = Non
     return run_trial(spec.method, spec.scene, spec.seed, speech=speech, voice=voice, taps=taps)
 
 
+def _ratio(a: float, b: float) -> float | None:
+    return round(a / b, 3) if b > 0 else None
+
+
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in ("comanip", "mujoco", "numpy", "numba", "ruckig"):
@@ -131,6 +135,9 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         "wall_time_s": round(wall, 1),
         # Simulated seconds per wall second of one process (trial time summed over trials).
         "real_time_factor": round(sim_total / trial_wall, 3) if trial_wall else None,
+        # The same for stepping alone: all simulated time over the wall time less building.
+        "stepping_real_time_factor": _ratio(sum(r.stepped_s for r in ordered),
+                                            trial_wall - sum(r.build_s for r in ordered)),
         "simulated_s": round(sim_total, 1),
         "cpu_count": os.cpu_count(),
         "versions": _versions(),

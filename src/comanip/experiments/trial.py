@@ -40,7 +40,8 @@ from comanip.experiments.metrics import (
 from comanip.experiments.operator import OPERATORS, OperatorConfig, load_operator_config
 from comanip.experiments.record import TrialRecord
 from comanip.sim.backend import SimRobot
-from comanip.sim.workcell import START_KEY, Workcell, WorkcellConfig, load_workcell_config
+from comanip.sim.cosim import robot_for
+from comanip.sim.workcell import Workcell, WorkcellConfig, load_workcell_config
 from comanip.sim.world import robot_spec
 
 if TYPE_CHECKING:
@@ -67,17 +68,26 @@ class TrialResult:
     wall_s: float
     sim_s: float
     faults: list[FaultReport] = field(default_factory=list)  # one per injected fault
+    build_s: float = 0.0  # wall seconds building the workcell, robot and operator
+    stepped_s: float = 0.0  # all simulated seconds: warm-up, trial and placing
 
     @property
     def real_time_factor(self) -> float:
-        """Simulated seconds per wall second."""
+        """Trial seconds per wall second of the whole call (building included)."""
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def stepping_real_time_factor(self) -> float:
+        """Simulated seconds per wall second of stepping the scene (building excluded)."""
+        stepping = self.wall_s - self.build_s
+        return self.stepped_s / stepping if stepping > 0 else float("inf")
 
     def to_json(self) -> dict[str, Any]:
         """Metrics plus run figures, JSON-ready."""
         out = self.metrics.to_json()
         out.update(wall_s=round(self.wall_s, 3), sim_s=round(self.sim_s, 3),
-                   real_time_factor=round(self.real_time_factor, 3))
+                   real_time_factor=round(self.real_time_factor, 3),
+                   stepping_real_time_factor=round(self.stepping_real_time_factor, 3))
         if self.faults:  # only then: a plain trial's JSON stays TrialMetrics' own
             out["faults"] = [f.to_json() for f in self.faults]
         return out
@@ -163,8 +173,9 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
     specs = [f if isinstance(f, FaultSpec) else parse_fault(f) for f in faults]
     check_faults(specs, method, op_cfg.time_limit_s)
     cell_cfg = workcell_config or load_workcell_config(scene=scene)
-    cell = build_cell(cell_cfg, robot_spec(), specs)
-    robot = SimRobot(cell.model, cell.data, keyframe=START_KEY)
+    spec = robot_spec()
+    cell = build_cell(cell_cfg, spec, specs)
+    robot = robot_for(cell, spec)
     loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))
     node = ControllerNode(loop, node_config_for(cell_cfg, op_cfg))
     node.holding_ply = True  # the trial starts with the ply in the gripper
@@ -179,6 +190,7 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
         delivery = AudioSpeech(voice or VoiceConfig(), seed)
     operator = OPERATORS[method](op_cfg, cell, node, goal, rng,
                                  lambda t, text: events.append((t, text)), speech=delivery)
+    build_s = time.perf_counter() - wall0
     # Warm-up (not part of the trial): the ply starts flat and taut at its rest length;
     # the person takes it up with a little slack and the scene comes to rest.
     operator.take_up(loop.state)
@@ -219,7 +231,7 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
     )
     metrics = compute_trial_metrics(record)
     result = TrialResult(record, metrics, time.perf_counter() - wall0, loop.time - t0,
-                         harness.reports(metrics.success))
+                         harness.reports(metrics.success), build_s, loop.time)
     for tap in taps:
         tap.close(result)
     return result

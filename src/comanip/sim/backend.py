@@ -342,6 +342,7 @@ class SimRobot:
         self._applied = np.zeros(model.nv)
         self._efc = np.zeros(0)
         self._wrench = np.zeros(6)
+        self._wrench_fresh = False  # _wrench is this step's (the guard and recorders share it)
         self._a6 = np.zeros((6, 6))
         self._b6 = np.zeros(6)
         self._eps_eye = 1e-6 * np.eye(6)
@@ -377,6 +378,7 @@ class SimRobot:
         self.gripper = SimGripper(m, d)
         self._tau[:] = 0.0
         self._stepped = True
+        self._wrench_fresh = False
         self._fill_state()
 
     def _bind(self, d: mujoco.MjData) -> None:
@@ -413,6 +415,7 @@ class SimRobot:
             raise RuntimeError("sense() called twice without actuate(): one tick is sense, actuate")
         mujoco.mj_step1(self.model, self.data)
         self._stepped = False
+        self._wrench_fresh = False
         return self._fill_state()
 
     def actuate(self, tau: ArrayLike) -> TorqueCommand:
@@ -440,6 +443,7 @@ class SimRobot:
         self.gripper.update(float(d.time))
         mujoco.mj_step2(self.model, d)
         self._stepped = True
+        self._wrench_fresh = False
         return TorqueCommand(out.copy(), clipped, any_clipped)
 
     def step(self, tau: ArrayLike) -> TorqueCommand:
@@ -479,11 +483,14 @@ class SimRobot:
     def external_wrench(self) -> Array:
         """External wrench at the TCP (6,), base frame, from the external joint torques:
         F = pinv(J^T) tau_ext with light damping near singularities (as Franka's estimate)."""
+        if self._wrench_fresh:
+            return self._wrench.copy()
         jac = self.state.jacobian
         tau = self.external_joint_torque()
         a = np.matmul(jac, jac.T, out=self._a6)
         a += self._eps_eye
         self._wrench[:] = np.linalg.solve(a, np.matmul(jac, tau, out=self._b6))
+        self._wrench_fresh = True
         return self._wrench.copy()
 
     def push(
@@ -491,6 +498,7 @@ class SimRobot:
     ) -> None:
         """Apply a constant external force/torque (base frame) at a robot body's CoM."""
         b = self.model.body(body).id
+        self._wrench_fresh = False
         self.data.xfrc_applied[b, :3] = np.asarray(force, dtype=np.float64)
         self.data.xfrc_applied[b, 3:] = np.asarray(torque, dtype=np.float64)
 

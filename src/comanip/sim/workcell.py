@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 import yaml
+from numba import njit
 
 from comanip.errors import ConfigError
 
@@ -223,7 +224,8 @@ class PlyConfig:
 class PhysicsConfig:
     """MuJoCo options for the workcell (discrete integrator: flex elasticity is implicit)."""
 
-    timestep: float = 0.001
+    timestep: float = 0.001  # the arm and its controller [s]
+    ply_timestep: float = 0.001  # the ply's world (sim/cosim.py); = timestep: one world
     solver: str = "CG"
     iterations: int = 100
     ls_iterations: int = 50
@@ -234,6 +236,11 @@ class PhysicsConfig:
 
     def __post_init__(self) -> None:
         _check_float("physics.timestep", self.timestep, 1e-4, 0.002)
+        _check_float("physics.ply_timestep", self.ply_timestep, self.timestep, 0.004)
+        ratio = self.ply_timestep / self.timestep
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise _fail("physics.ply_timestep", f"a whole multiple of physics.timestep "
+                        f"({self.timestep:g})", self.ply_timestep)
         # PGS and noslip are refused by MuJoCo for a discrete-integrated flex.
         _check_choice("physics.solver", self.solver, SOLVERS)
         if not isinstance(self.iterations, int) or not 1 <= self.iterations <= 1000:
@@ -247,6 +254,10 @@ class PhysicsConfig:
         if not isinstance(self.robot_environment_contacts, bool):
             raise _fail("physics.robot_environment_contacts", "true or false",
                         self.robot_environment_contacts)
+        if self.robot_environment_contacts and round(ratio) > 1:
+            # The arm's world of the co-simulation has no environment to touch.
+            raise _fail("physics.robot_environment_contacts", "false unless "
+                        "physics.ply_timestep equals physics.timestep", True)
 
 
 @dataclass(frozen=True)
@@ -451,9 +462,10 @@ def ply_indices(ply: PlyConfig) -> PlyIndices:
 # ----------------------------------------------------------------------------- builder
 
 
-def _set_options(spec: mujoco.MjSpec, phys: PhysicsConfig) -> None:
+def set_physics_options(spec: mujoco.MjSpec, phys: PhysicsConfig, timestep: float) -> None:
+    """The solver settings of `phys` at `timestep` (the ply's world or the arm's)."""
     opt = spec.option
-    opt.timestep = phys.timestep
+    opt.timestep = timestep
     # elastic2d is refused under implicit/implicitfast; discrete puts K into the metric.
     opt.integrator = mujoco.mjtIntegrator.mjINT_DISCRETE
     opt.solver = getattr(mujoco.mjtSolver, f"mjSOL_{phys.solver.upper()}")
@@ -642,7 +654,7 @@ def build_workcell_spec(cfg: WorkcellConfig,
         spec = mujoco.MjSpec()
         _add_placeholder_gripper(spec, cfg, cfg.pick_position)
     spec.modelname = f"workcell_{cfg.scene}"
-    _set_options(spec, cfg.physics)
+    set_physics_options(spec, cfg.physics, cfg.physics.ply_timestep)
     _add_table(spec, cfg)
     _add_mold(spec, cfg)
     if cfg.has_obstacle:
@@ -655,6 +667,38 @@ def build_workcell_spec(cfg: WorkcellConfig,
 
 
 # ----------------------------------------------------------------------------- accessors
+
+
+@njit(cache=True, nogil=True)
+def _holder_forces(efc_id: np.ndarray, efc_force: np.ndarray, ne: int, slot: np.ndarray,
+                   out: np.ndarray) -> None:
+    """out[slot] = minus the force of each holder's connect rows (world x, y, z, in order;
+    efc_force acts on the ply site, so the holder feels minus it). Equality rows come
+    first in the constraint arrays; other equalities (slot -1) are skipped."""
+    out[:] = 0.0
+    row = 0
+    while row < ne:
+        k = slot[efc_id[row]]
+        if k < 0:
+            row += 1
+            continue
+        for i in range(3):
+            out[k, i] = -efc_force[row + i]
+        row += 3
+
+
+@njit(cache=True, nogil=True)
+def _count_flex_geom_contacts(flex: np.ndarray, geom: np.ndarray, exclude: np.ndarray, n: int,
+                              flex_id: int, member: np.ndarray) -> int:
+    """Active contacts (of the first n) between flex `flex_id` and a geom in `member`."""
+    count = 0
+    for i in range(n):
+        if exclude[i] != 0:
+            continue
+        if (flex[i, 0] == flex_id and geom[i, 1] >= 0 and member[geom[i, 1]]) or (
+                flex[i, 1] == flex_id and geom[i, 0] >= 0 and member[geom[i, 0]]):
+            count += 1
+    return count
 
 
 class Workcell:
@@ -678,11 +722,12 @@ class Workcell:
         self.grip_eq = np.array([model.equality(f"ply_grip_{k}").id
                                  for k in range(len(self.indices.grip))])
         self.hand_eq = np.array([model.equality(f"ply_{n}").id for n in (LEFT_HAND, RIGHT_HAND)])
-        # Membership of each equality in the holder groups (gripper, left hand, right hand),
-        # indexed by efc_id: a boolean gather over the few equality rows, no set search.
-        self._holder_eqs = np.zeros((3, model.neq), dtype=bool)
-        for group, ids in enumerate((self.grip_eq, self.hand_eq[:1], self.hand_eq[1:])):
-            self._holder_eqs[group, ids] = True
+        # Slot of each holder equality (grip vertices, then left and right hand; -1: other)
+        # for the compiled gather over the equality rows.
+        self._eq_slot = np.full(model.neq, -1, dtype=np.int64)
+        self._eq_slot[np.concatenate([self.grip_eq, self.hand_eq])] = np.arange(
+            len(self.grip_eq) + 2)
+        self._holder = np.zeros((len(self.grip_eq) + 2, 3))
         self.mocap_ids = np.array([model.body_mocapid[model.body(n).id]
                                    for n in (LEFT_HAND, RIGHT_HAND)])
         self.grip_body_ids = np.array([model.body(n + HAND_GRIP_SUFFIX).id
@@ -729,11 +774,9 @@ class Workcell:
         if n == 0:
             return 0
         c = self.data.contact
-        flex, geom = c.flex[:n], c.geom[:n]
-        ids = np.asarray(geoms)
-        hit = ((flex[:, 0] == self.flex_id) & np.isin(geom[:, 1], ids)) | (
-            (flex[:, 1] == self.flex_id) & np.isin(geom[:, 0], ids))
-        return int(np.count_nonzero(hit & (c.exclude[:n] == 0)))
+        member = np.zeros(self.model.ngeom, dtype=np.bool_)
+        member[np.asarray(geoms, dtype=np.int64)] = True
+        return _count_flex_geom_contacts(c.flex, c.geom, c.exclude, n, self.flex_id, member)
 
     def ply_obstacle_contacts(self) -> int:
         """Contacts between the ply and the obstacle bar or its blocks (0 without obstacle)."""
@@ -743,23 +786,23 @@ class Workcell:
         """Contacts between the ply and the mold."""
         return self.ply_contacts([self.mold_geom])
 
-    def _holder_force(self, group: int) -> Array:
+    def holder_forces(self) -> Array:
+        """Force [N] the ply exerts on each holder, base frame, shape (n_grip + 2, 3): one row
+        per gripper connect (ply_indices().grip order), then the left and right hand. A view
+        of a buffer that the next call overwrites."""
         # Valid after mj_step2 or mj_forward: mj_step1 lays out this step's constraint rows
         # but their forces are solved only in mj_step2.
         d = self.data
-        ne = d.ne  # equality rows come first in the constraint arrays
-        rows = self._holder_eqs[group][d.efc_id[:ne]]
-        # Connect rows are the world x, y, z of (ply site - holder site); efc_force acts on the
-        # ply site, so the holder feels minus it.
-        return -d.efc_force[:ne][rows].reshape(-1, 3).sum(axis=0)
+        _holder_forces(d.efc_id, d.efc_force, d.ne, self._eq_slot, self._holder)
+        return self._holder
 
     def gripper_force(self) -> Array:
         """Force [N] the ply exerts on the gripper (sum of its connect equalities), base frame."""
-        return self._holder_force(0)
+        return self.holder_forces()[:-2].sum(axis=0)
 
     def hand_forces(self) -> Array:
         """Forces [N] the ply exerts on the operator's (left, right) hands, shape (2, 3)."""
-        return np.stack([self._holder_force(1), self._holder_force(2)])
+        return self.holder_forces()[-2:].copy()
 
     def set_hand_positions(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None:
         """Aim the operator's hands (mocap) at base-frame positions [m]; the hands follow

@@ -1,0 +1,127 @@
+"""Two-rate co-simulation (sim/cosim.py) against the one-world workcell it stands in for."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from comanip.errors import ConfigError
+from comanip.experiments.operator import load_operator_config
+from comanip.experiments.trial import run_trial
+from comanip.sim.backend import SimRobot
+from comanip.sim.cosim import CoupledRobot, robot_for
+from comanip.sim.workcell import START_KEY, PhysicsConfig, Workcell, load_workcell_config
+from comanip.sim.world import robot_spec
+
+KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+KD = np.array([50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0])
+
+
+def _cell(ply_timestep: float, scene: str = "no_obstacle") -> tuple[Workcell, object]:
+    cfg = load_workcell_config(scene=scene)
+    cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
+                                                               ply_timestep=ply_timestep))
+    spec = robot_spec()
+    return Workcell.build(cfg, spec), spec
+
+
+def _hold(robot: SimRobot, cell: Workcell, ticks: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Joint PD at the start pose while the hands lift the far edge 0.2 m; (TCP, wrench)
+    every 100 ticks."""
+    q0 = robot.state.q.copy()
+    hands = cell.hand_positions()
+    out = []
+    for i in range(ticks):
+        s = robot.sense()
+        if i % robot_every(cell) == 0:
+            lift = 0.2 * min(1.0, i / 500)
+            cell.set_hand_positions(hands[0] + [0, 0, lift], hands[1] + [0, 0, lift])
+        robot.actuate(KP * (q0 - s.q) - KD * s.dq)
+        if i % 100 == 99:
+            out.append((s.tcp_position.copy(), robot.external_wrench()))
+    return out
+
+
+def robot_every(cell: Workcell) -> int:
+    return round(float(cell.model.opt.timestep) / cell.cfg.physics.timestep)
+
+
+@pytest.fixture(scope="module")
+def one_world() -> list[tuple[np.ndarray, np.ndarray]]:
+    cell, _ = _cell(0.001)
+    return _hold(SimRobot(cell.model, cell.data, keyframe=START_KEY), cell, 1500)
+
+
+def test_robot_for_picks_one_world_or_the_coupling() -> None:
+    cell, spec = _cell(0.001)
+    assert type(robot_for(cell, spec)) is SimRobot
+    cell, spec = _cell(0.002)
+    robot = robot_for(cell, spec)
+    assert isinstance(robot, CoupledRobot) and robot.ratio == 2 and robot.dt == 0.001
+    assert robot.model.nv == 9 and cell.model.opt.timestep == pytest.approx(0.002)
+    np.testing.assert_allclose(robot.state.q, cell.cfg.close_to_pick, atol=1e-12)
+
+
+def test_coupling_at_the_same_rate_reproduces_one_world(one_world: list) -> None:
+    cell, spec = _cell(0.001)
+    coupled = _hold(CoupledRobot(spec, cell), cell, 1500)
+    for (tcp_a, f_a), (tcp_b, f_b) in zip(one_world, coupled, strict=True):
+        assert np.abs(tcp_a - tcp_b).max() < 5e-5  # m: the pull arrives one solve apart
+        assert np.linalg.norm(f_a[:3] - f_b[:3]) < 0.03 * np.linalg.norm(f_a[:3]) + 0.05
+    assert min(np.linalg.norm(f[:3]) for _, f in one_world[5:]) > 2.0  # a real load
+
+
+def test_ply_at_2_ms_pulls_the_arm_as_one_world_does(one_world: list) -> None:
+    cell, spec = _cell(0.002)
+    coupled = _hold(CoupledRobot(spec, cell), cell, 1500)
+    for (tcp_a, f_a), (tcp_b, f_b) in zip(one_world[5:], coupled[5:], strict=True):
+        assert np.abs(tcp_a - tcp_b).max() < 2e-4  # m, under a stiff joint PD
+        assert np.linalg.norm(f_a[:3] - f_b[:3]) < 0.05 * np.linalg.norm(f_a[:3]) + 0.1
+    # The coupling's force is the cell's grip force, seen by the arm.
+    np.testing.assert_allclose(coupled[-1][1][:3], cell.gripper_force(), atol=0.05)
+
+
+def test_released_grip_puts_no_force_on_the_arm() -> None:
+    cell, spec = _cell(0.002)
+    robot = CoupledRobot(spec, cell)
+    cell.set_grip(False)
+    for _ in range(200):
+        robot.step(np.zeros(7))
+    assert not robot.data.qfrc_applied.any()
+
+
+def test_ply_timestep_must_be_a_whole_multiple_and_excludes_arm_contacts() -> None:
+    with pytest.raises(ConfigError, match="whole multiple"):
+        PhysicsConfig(ply_timestep=0.0015)
+    with pytest.raises(ConfigError, match="ply_timestep"):
+        PhysicsConfig(ply_timestep=0.005)
+    with pytest.raises(ConfigError, match="robot_environment_contacts"):
+        PhysicsConfig(ply_timestep=0.002, robot_environment_contacts=True)
+    PhysicsConfig(ply_timestep=0.001, robot_environment_contacts=True)  # one world: fine
+
+
+@pytest.mark.slow
+def test_a_coupled_trial_succeeds_faster_than_one_world() -> None:
+    short = dataclasses.replace(load_operator_config(), time_limit_s=60.0)
+    results = {}
+    for ply in (0.001, 0.002):
+        cfg = load_workcell_config(scene="no_obstacle")
+        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
+                                                                   ply_timestep=ply))
+        results[ply] = run_trial("predefined", "no_obstacle", 0, workcell_config=cfg,
+                                 operator_config=short)
+    one, two = results[0.001], results[0.002]
+    assert one.metrics.success and two.metrics.success
+    assert abs(one.metrics.time_s - two.metrics.time_s) < 1.0
+    assert abs(one.metrics.path_m - two.metrics.path_m) < 0.05
+    assert two.stepping_real_time_factor > 1.2 * one.stepping_real_time_factor
+
+
+def test_trial_cli_refuses_a_ply_timestep_that_is_no_multiple(capsys: pytest.CaptureFixture[str]
+                                                               ) -> None:
+    from comanip.cli import main
+
+    rc = main(["trial", "--method", "predefined", "--ply-timestep", "0.0015", "--json"])
+    assert rc == 2 and "whole multiple of physics.timestep" in capsys.readouterr().out
