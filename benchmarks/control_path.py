@@ -9,6 +9,8 @@ Scenarios, each a `ControlLoop` on a `SimRobot` (sense, controller manager, actu
               holding under the joint controller
   cell line   the same workcell, a 0.1 m line in position mode, with the trial's 100 Hz
               external-wrench read-out as an observer
+  co-sim      the same two, with the ply world stepped every 2 ms against the arm's 1 ms
+              (sim/cosim.py); MuJoCo includes the ply world's steps
 
 Each scenario runs from the same initial state (the simulation is deterministic, so every
 run does the same work), `--repeats` times plain, for the total per tick, and as often
@@ -28,6 +30,17 @@ trees but for the control-path files, run back to back):
     cell hold (position)     790.5 -> 695.4   664.4 -> 659.2   126.1 -> 36.2
     cell line (position)    1031.6 -> 834.8   757.8 -> 766.4   273.8 -> 68.4
     external_wrench() in the cell: 218.5 -> 41.8 us per call
+
+With the safety layer in every tick (limits, force guard, watchdogs; later than the table
+above) and the co-simulation, same machine, nothing else busy:
+
+    scenario                  total   MuJoCo   Python  RT
+    hold (impedance)          115.0     34.6     80.4  8.70x
+    linear (position)         138.9     36.6    102.4  7.20x
+    cell hold (position)      763.1    657.2    105.8  1.31x
+    cell line (position)      887.9    761.5    126.4  1.13x
+    co-sim hold (ply 2 ms)    489.5    401.3     88.2  2.04x
+    co-sim line (ply 2 ms)    617.6    455.9    161.7  1.62x
 
 In the cell, the Python figures move by +-10 us from run to run (they are a difference
 of two ~700 us medians). Every figure is a few times what the same code costs in a tight
@@ -178,6 +191,7 @@ def _external_wrench_us(n: int = 2000) -> float:
     wrench = robot.external_wrench  # type: ignore[attr-defined]
     t0 = time.perf_counter_ns()
     for _ in range(n):
+        robot._wrench_fresh = False  # type: ignore[attr-defined]  # (else: the step's cache)
         wrench()
     return (time.perf_counter_ns() - t0) / n / 1e3
 
