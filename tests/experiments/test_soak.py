@@ -34,3 +34,18 @@ def test_the_soak_draws_from_every_command_and_fault() -> None:
     assert report.counts["nonfinite_torque"] == 1 and report.counts["nonfinite"] == 1
     assert report.counts["commands"] == 1
     assert report.violations == []
+
+
+def test_a_wrist_joint_driven_past_its_speed_limit_is_held_below_it() -> None:
+    # Found by the hour-long soak (episode 71): "move backward" during wrist following after
+    # a wrist jump spun a joint to 1.13x its limit while the brake only damped the excess
+    # against the controller's clamped torque; now that torque goes above the limit.
+    commands = [(0.753, "resist less"), (1.320, "activate compliance controller"),
+                (5.323, "follow my hand"), (5.373, "go slower"), (6.095, "move left"),
+                (6.658, "close the gripper"), (6.785, "move backward 10 cm"),
+                (7.597, "resist less")]
+    faults = [(2.818, "wrist_jump", 0.366), (9.953, "wrist_dropout", 0.034),
+              (10.0, "push", 0.300)]
+    report = Episode(commands, faults, seed=70).run(10.0)
+    assert report.violations == []
+    assert 0.8 < report.peak_joint_speed_ratio <= 1.0  # braked from 0.8 on, held below 1

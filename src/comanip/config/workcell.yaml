@@ -90,7 +90,9 @@ physics:
   # to 5 % (tests/sim/test_cosim.py) and 4 of 5 methods succeeding alike. Not the default:
   # in wrist trials (the hands hold the far edge 5 cm inside the ply's length) the sheet at
   # 2 ms buckles upwards over the mold and holds the gripper 8 cm high (seed 0, both
-  # scenes); at 1 ms it sags and lies down.
+  # scenes); at 1 ms it sags and lies down. A softer grip (grip_solref 0.01 instead of
+  # 0.005, i.e. 5 rather than 2.5 ply steps) settles that trial in 17.07 s, as one world
+  # does: the likely fix, not yet run over the whole experiment.
   ply_timestep: 0.001
   # integrator is always "discrete" (elastic2d is refused by implicit/implicitfast); PGS and
   # noslip are refused with a discrete flex. Chosen from benchmarks/workcell.py.

@@ -150,7 +150,17 @@ def filter_torque(
         lim = p[DQ_LIM + i]
         ratio = abs(dq[i]) / lim
         if ratio > 1.0:
-            excess = dq[i] - lim if dq[i] > 0.0 else dq[i] + lim
+            # Above the limit nothing may drive the joint faster: the controller's torque
+            # along the motion goes (a damping term alone loses to a clamped 12 Nm wrist
+            # command), and the excess is damped.
+            if dq[i] > 0.0:
+                excess = dq[i] - lim
+                if out[i] > 0.0:
+                    out[i] = 0.0
+            else:
+                excess = dq[i] + lim
+                if out[i] < 0.0:
+                    out[i] = 0.0
             out[i] -= p[C_DQ] * excess
             mask |= JOINT_VELOCITY
             if ratio > values[2]:
