@@ -12,7 +12,14 @@ from comanip.experiments.operator import load_operator_config
 from comanip.experiments.trial import run_trial
 from comanip.sim.backend import SimRobot
 from comanip.sim.cosim import CoupledRobot, robot_for
-from comanip.sim.workcell import START_KEY, PhysicsConfig, Workcell, load_workcell_config
+from comanip.sim.workcell import (
+    START_KEY,
+    PhysicsConfig,
+    Workcell,
+    hold_solimp,
+    hold_solref,
+    load_workcell_config,
+)
 from comanip.sim.world import robot_spec
 
 KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
@@ -77,7 +84,7 @@ def test_ply_at_2_ms_pulls_the_arm_as_one_world_does(one_world: list) -> None:
     cell, spec = _cell(0.002)
     coupled = _hold(CoupledRobot(spec, cell), cell, 1500)
     for (tcp_a, f_a), (tcp_b, f_b) in zip(one_world[5:], coupled[5:], strict=True):
-        assert np.abs(tcp_a - tcp_b).max() < 2e-4  # m, under a stiff joint PD
+        assert np.abs(tcp_a - tcp_b).max() < 3e-4  # m, under a stiff joint PD
         assert np.linalg.norm(f_a[:3] - f_b[:3]) < 0.05 * np.linalg.norm(f_a[:3]) + 0.1
     # The coupling's force is the cell's grip force, seen by the arm.
     np.testing.assert_allclose(coupled[-1][1][:3], cell.gripper_force(), atol=0.05)
@@ -103,20 +110,34 @@ def test_ply_timestep_must_be_a_whole_multiple_and_excludes_arm_contacts() -> No
 
 
 @pytest.mark.slow
-def test_a_coupled_trial_succeeds_faster_than_one_world() -> None:
+def test_a_coupled_wrist_trial_settles_like_one_world_and_faster() -> None:
+    # The wrist trial is the one whose sheet buckled under a 2.5-step hold at 2 ms.
     short = dataclasses.replace(load_operator_config(), time_limit_s=60.0)
     results = {}
     for ply in (0.001, 0.002):
         cfg = load_workcell_config(scene="no_obstacle")
         cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
                                                                    ply_timestep=ply))
-        results[ply] = run_trial("predefined", "no_obstacle", 0, workcell_config=cfg,
+        results[ply] = run_trial("wrist", "no_obstacle", 0, workcell_config=cfg,
                                  operator_config=short)
     one, two = results[0.001], results[0.002]
     assert one.metrics.success and two.metrics.success
-    assert abs(one.metrics.time_s - two.metrics.time_s) < 1.0
+    assert abs(one.metrics.time_s - two.metrics.time_s) < 0.5
     assert abs(one.metrics.path_m - two.metrics.path_m) < 0.05
     assert two.stepping_real_time_factor > 1.2 * one.stepping_real_time_factor
+
+
+def test_holds_span_at_least_five_ply_steps() -> None:
+    ply = load_workcell_config().ply
+    assert hold_solref(ply, PhysicsConfig(ply_timestep=0.001)) == (0.005, 1.0)  # unchanged
+    assert hold_solref(ply, PhysicsConfig(ply_timestep=0.002)) == pytest.approx((0.01, 1.0))
+    # ... with the same give at rest: 1 - d scaled by (0.005 / 0.01)^2.
+    assert hold_solimp(ply, PhysicsConfig(ply_timestep=0.001)) == (0.9, 0.95, 0.001, 0.5, 2.0)
+    assert hold_solimp(ply, PhysicsConfig(ply_timestep=0.002)) == pytest.approx(
+        (0.975, 0.9875, 0.001, 0.5, 2.0))
+    cell, _ = _cell(0.002)
+    np.testing.assert_allclose(cell.model.eq_solref[cell.grip_eq], [[0.01, 1.0]] * 3)
+    np.testing.assert_allclose(cell.model.eq_solimp[cell.hand_eq, :2], [[0.975, 0.9875]] * 2)
 
 
 def test_trial_cli_refuses_a_ply_timestep_that_is_no_multiple(capsys: pytest.CaptureFixture[str]

@@ -79,7 +79,9 @@ ply:
   friction: 0.8             # tacky prepreg (judgement)
   condim: 3                 # sliding friction, no torsion: enough to stay on the curved mold
   grip_vertices: 3          # middle vertices of the short edge held by the gripper (0.19 m span)
-  grip_solref: [0.005, 1.0] # connect equalities of gripper and hands: stiff, critically damped
+  # Connect equalities of gripper and hands: stiff, critically damped (in a slower ply
+  # world the time constant is raised to 5 of its steps, see physics.ply_timestep).
+  grip_solref: [0.005, 1.0]
 
 physics:
   timestep: 0.001           # the FR3's 1 kHz torque loop
@@ -87,12 +89,12 @@ physics:
   # world of their own, coupled through the grip's forces (sim/cosim.py); 0.001: one world.
   # A ply step costs the same at 1 and 2 ms (its stiffness matrix is rebuilt every step), so
   # 0.002 steps a trial at 1.34-1.62x real time instead of 0.9-1.0x, with the same forces
-  # to 5 % (tests/sim/test_cosim.py) and 4 of 5 methods succeeding alike. Not the default:
-  # in wrist trials (the hands hold the far edge 5 cm inside the ply's length) the sheet at
-  # 2 ms buckles upwards over the mold and holds the gripper 8 cm high (seed 0, both
-  # scenes); at 1 ms it sags and lies down. A softer grip (grip_solref 0.01 instead of
-  # 0.005, i.e. 5 rather than 2.5 ply steps) settles that trial in 17.07 s, as one world
-  # does: the likely fix, not yet run over the whole experiment.
+  # to 5 % (tests/sim/test_cosim.py). The holds' time constant is at least 5 ply steps
+  # (workcell.HOLD_MIN_STEPS: 0.01 s at 2 ms), their solimp raised to keep the same give at
+  # rest; at 0.005 s the sheet of a wrist trial buckled up under the gripper. With that,
+  # every method x scene cell settles at 2 ms (seed 0) within 0.7 s of one world, but
+  # compliance (18.2 s against 15.5 s). One world stays the default until a whole
+  # experiment has been run both ways.
   ply_timestep: 0.001
   # integrator is always "discrete" (elastic2d is refused by implicit/implicitfast); PGS and
   # noslip are refused with a discrete flex. Chosen from benchmarks/workcell.py.
