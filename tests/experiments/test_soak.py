@@ -49,3 +49,17 @@ def test_a_wrist_joint_driven_past_its_speed_limit_is_held_below_it() -> None:
     report = Episode(commands, faults, seed=70).run(10.0)
     assert report.violations == []
     assert 0.8 < report.peak_joint_speed_ratio <= 1.0  # braked from 0.8 on, held below 1
+
+
+def test_a_joint_pulled_along_by_the_others_is_tapered_below_its_limit() -> None:
+    # Soak episode 77: cutting the accelerating torque only at the limit overshot (1.01x),
+    # the rate limit needing ticks to take it away; it now tapers from 0.7 of the limit.
+    commands = [(0.753, "resist less"), (1.320, "activate compliance controller"),
+                (5.323, "follow my hand"), (5.373, "resist less"), (6.095, "move left"),
+                (6.785, "move backward 10 cm"), (7.597, "resist less"),
+                (9.953, "close the gripper")]
+    faults = [(2.818, "wrist_dropout", 0.366), (7.597, "push", 0.300),
+              (9.953, "wrist_dropout", 0.034)]
+    report = Episode(commands, faults, seed=76).run(10.0)
+    assert report.violations == []
+    assert report.peak_joint_speed_ratio <= 1.0

@@ -40,6 +40,7 @@ V_MANIPULABILITY, V_SPEED = 8, 9  # measured every tick
 VALUES_SIZE = 10
 SCRATCH_SIZE = 36 + 3 + 3  # J J^T, TCP velocity, Cartesian force
 
+TAPER_FROM = 0.7  # of the joint speed limit: where the accelerating torque starts to go
 _RATE_EPS = 1e-9  # Nm: the controllers' own rate limit lands exactly on the same step
 
 
@@ -145,22 +146,18 @@ def filter_torque(
         if depth > values[1]:
             values[1] = depth
 
-    # 3. joint velocity
+    # 3. joint velocity. From TAPER_FROM of the limit the controller's torque along the
+    # motion tapers off, to none at the limit (the torque-rate limit downstream needs
+    # ticks to take a clamped 12 Nm away, so cutting it only at the limit overshoots);
+    # above the limit the excess is damped as well.
     for i in range(7):
         lim = p[DQ_LIM + i]
         ratio = abs(dq[i]) / lim
+        if ratio > TAPER_FROM and out[i] * dq[i] > 0.0:
+            keep = (1.0 - ratio) / (1.0 - TAPER_FROM)
+            out[i] *= keep if keep > 0.0 else 0.0
         if ratio > 1.0:
-            # Above the limit nothing may drive the joint faster: the controller's torque
-            # along the motion goes (a damping term alone loses to a clamped 12 Nm wrist
-            # command), and the excess is damped.
-            if dq[i] > 0.0:
-                excess = dq[i] - lim
-                if out[i] > 0.0:
-                    out[i] = 0.0
-            else:
-                excess = dq[i] + lim
-                if out[i] < 0.0:
-                    out[i] = 0.0
+            excess = dq[i] - lim if dq[i] > 0.0 else dq[i] + lim
             out[i] -= p[C_DQ] * excess
             mask |= JOINT_VELOCITY
             if ratio > values[2]:
