@@ -36,30 +36,30 @@ def test_the_soak_draws_from_every_command_and_fault() -> None:
     assert report.violations == []
 
 
-def test_a_wrist_joint_driven_past_its_speed_limit_is_held_below_it() -> None:
-    # Found by the hour-long soak (episode 71): "move backward" during wrist following after
-    # a wrist jump spun a joint to 1.13x its limit while the brake only damped the excess
-    # against the controller's clamped torque; now that torque goes above the limit.
-    commands = [(0.753, "resist less"), (1.320, "activate compliance controller"),
-                (5.323, "follow my hand"), (5.373, "go slower"), (6.095, "move left"),
-                (6.658, "close the gripper"), (6.785, "move backward 10 cm"),
-                (7.597, "resist less")]
-    faults = [(2.818, "wrist_jump", 0.366), (9.953, "wrist_dropout", 0.034),
-              (10.0, "push", 0.300)]
-    report = Episode(commands, faults, seed=70).run(10.0)
-    assert report.violations == []
-    assert 0.8 < report.peak_joint_speed_ratio <= 1.0  # braked from 0.8 on, held below 1
+
+# Episodes of the hour-long soak that drove a joint past its speed limit: "move backward"
+# during wrist following. 71: the brake only damped the excess against the controller's
+# clamped torque (1.13x); 77: cutting that torque only at the limit overshot (1.01x), the
+# torque-rate limit needing ticks to take it away. It now tapers from 0.7 of the limit.
+SOAK_FINDINGS = {
+    "episode 71": (70, [(0.753, "resist less"), (1.320, "activate compliance controller"),
+                        (5.323, "follow my hand"), (5.373, "go slower"), (6.095, "move left"),
+                        (6.658, "close the gripper"), (6.785, "move backward 10 cm"),
+                        (7.597, "resist less")],
+                   [(2.818, "wrist_jump", 0.366), (9.953, "wrist_dropout", 0.034),
+                    (10.0, "push", 0.300)]),
+    "episode 77": (76, [(0.753, "resist less"), (1.320, "activate compliance controller"),
+                        (5.323, "follow my hand"), (5.373, "resist less"), (6.095, "move left"),
+                        (6.785, "move backward 10 cm"), (7.597, "resist less"),
+                        (9.953, "close the gripper")],
+                   [(2.818, "wrist_dropout", 0.366), (7.597, "push", 0.300),
+                    (9.953, "wrist_dropout", 0.034)]),
+}
 
 
-def test_a_joint_pulled_along_by_the_others_is_tapered_below_its_limit() -> None:
-    # Soak episode 77: cutting the accelerating torque only at the limit overshot (1.01x),
-    # the rate limit needing ticks to take it away; it now tapers from 0.7 of the limit.
-    commands = [(0.753, "resist less"), (1.320, "activate compliance controller"),
-                (5.323, "follow my hand"), (5.373, "resist less"), (6.095, "move left"),
-                (6.785, "move backward 10 cm"), (7.597, "resist less"),
-                (9.953, "close the gripper")]
-    faults = [(2.818, "wrist_dropout", 0.366), (7.597, "push", 0.300),
-              (9.953, "wrist_dropout", 0.034)]
-    report = Episode(commands, faults, seed=76).run(10.0)
+@pytest.mark.parametrize("name", list(SOAK_FINDINGS))
+def test_soak_findings_keep_every_joint_below_its_speed_limit(name: str) -> None:
+    seed, commands, faults = SOAK_FINDINGS[name]
+    report = Episode(commands, faults, seed=seed).run(10.0)
     assert report.violations == []
-    assert report.peak_joint_speed_ratio <= 1.0
+    assert 0.8 < report.peak_joint_speed_ratio <= 1.0  # braked, and held below the limit

@@ -93,8 +93,8 @@ physics:
   # (workcell.HOLD_MIN_STEPS: 0.01 s at 2 ms), their solimp raised to keep the same give at
   # rest; at 0.005 s the sheet of a wrist trial buckled up under the gripper. With that,
   # every method x scene cell settles at 2 ms (seed 0) within 0.7 s of one world, but
-  # compliance (18.2 s against 15.5 s). One world stays the default until a whole
-  # experiment has been run both ways.
+  # compliance (18.2 s against 15.5 and 16.8 s). One world stays the default until a
+  # whole experiment has been run both ways.
   ply_timestep: 0.001
   # integrator is always "discrete" (elastic2d is refused by implicit/implicitfast); PGS and
   # noslip are refused with a discrete flex. Chosen from benchmarks/workcell.py.
