@@ -37,23 +37,31 @@ def test_the_soak_draws_from_every_command_and_fault() -> None:
 
 
 
-# Episodes of the hour-long soak that drove a joint past its speed limit: "move backward"
-# during wrist following. 71: the brake only damped the excess against the controller's
-# clamped torque (1.13x); 77: cutting that torque only at the limit overshot (1.01x), the
-# torque-rate limit needing ticks to take it away. It now tapers from 0.7 of the limit.
+# Episodes of the hour-long soak that drove a joint past Franka's speed limit during wrist
+# following, three runs of it in turn: the brake only damped the excess against the
+# controller's clamped torque (1.13x); cutting that joint's torque at the limit overshot
+# (1.01x, the torque-rate limit needs ticks to take it away); cutting it from 0.7 of the
+# limit still did (1.035x: the other joints' torques spin it up through the arm's
+# inertia). Now the whole controller torque tapers from 0.7 of any joint's limit.
 SOAK_FINDINGS = {
-    "episode 71": (70, [(0.753, "resist less"), (1.320, "activate compliance controller"),
+    "run 1, episode 71": (70, [(0.753, "resist less"), (1.320, "activate compliance controller"),
                         (5.323, "follow my hand"), (5.373, "go slower"), (6.095, "move left"),
                         (6.658, "close the gripper"), (6.785, "move backward 10 cm"),
                         (7.597, "resist less")],
                    [(2.818, "wrist_jump", 0.366), (9.953, "wrist_dropout", 0.034),
                     (10.0, "push", 0.300)]),
-    "episode 77": (76, [(0.753, "resist less"), (1.320, "activate compliance controller"),
+    "run 2, episode 77": (76, [(0.753, "resist less"), (1.320, "activate compliance controller"),
                         (5.323, "follow my hand"), (5.373, "resist less"), (6.095, "move left"),
                         (6.785, "move backward 10 cm"), (7.597, "resist less"),
                         (9.953, "close the gripper")],
                    [(2.818, "wrist_dropout", 0.366), (7.597, "push", 0.300),
                     (9.953, "wrist_dropout", 0.034)]),
+    "run 3, episode 77": (76, [(0.753, "resist less"), (1.320, "activate compliance controller"),
+                               (5.323, "follow my hand"), (5.373, "resist less"),
+                               (6.095, "move left"), (6.785, "close the gripper"),
+                               (7.597, "resist less"), (9.953, "close the gripper")],
+                          [(7.597, "push", 0.300), (7.597, "push", 0.300),
+                           (9.953, "wrist_dropout", 0.034)]),
 }
 
 
@@ -62,4 +70,5 @@ def test_soak_findings_keep_every_joint_below_its_speed_limit(name: str) -> None
     seed, commands, faults = SOAK_FINDINGS[name]
     report = Episode(commands, faults, seed=seed).run(10.0)
     assert report.violations == []
-    assert 0.8 < report.peak_joint_speed_ratio <= 1.0  # braked, and held below the limit
+    # Held at the safety layer's own limit (0.8 of Franka's), not just below Franka's.
+    assert 0.7 < report.peak_joint_speed_ratio < 0.85

@@ -24,8 +24,8 @@ joints:
   repulsion_fraction: 0.3
   repulsion_damping_nm_s_per_rad: 2.0
   # Of Franka's joint velocity limits (2.62 ... 5.26 rad/s); normal trials peak at 0.49.
-  # From 0.7 of this limit the controller's torque along the motion tapers off, to none
-  # at it (control/safety/kernel.py TAPER_FROM).
+  # From 0.7 of any joint's limit the whole controller torque tapers off, to none at it
+  # (control/safety/kernel.py TAPER_FROM).
   velocity_fraction: 0.8
   # Damping on the part of a joint's speed above that limit [Nm s/rad].
   velocity_damping_nm_s_per_rad: 5.0

@@ -129,6 +129,20 @@ def filter_torque(
     speed = math.sqrt(speed2)
     values[V_SPEED] = speed
 
+    # 1b. From TAPER_FROM of any joint's speed limit the whole controller torque tapers
+    # off, to none at the limit: a joint is also spun up by the others' torques through
+    # the arm's inertia, and the torque-rate limit downstream needs ticks to take a
+    # clamped torque away, so cutting only that joint's torque at its limit overshoots.
+    keep = 1.0
+    for i in range(7):
+        ratio = abs(dq[i]) / p[DQ_LIM + i]
+        if ratio > TAPER_FROM:
+            k = (1.0 - ratio) / (1.0 - TAPER_FROM)
+            keep = min(keep, k if k > 0.0 else 0.0)
+    if keep < 1.0:
+        for i in range(7):
+            out[i] *= keep
+
     # 2. joint-range margins
     for i in range(7):
         lo, hi = p[Q_LO + i], p[Q_HI + i]
@@ -146,16 +160,10 @@ def filter_torque(
         if depth > values[1]:
             values[1] = depth
 
-    # 3. joint velocity. From TAPER_FROM of the limit the controller's torque along the
-    # motion tapers off, to none at the limit (the torque-rate limit downstream needs
-    # ticks to take a clamped 12 Nm away, so cutting it only at the limit overshoots);
-    # above the limit the excess is damped as well.
+    # 3. joint velocity: above the limit the excess is damped (the taper is step 1b).
     for i in range(7):
         lim = p[DQ_LIM + i]
         ratio = abs(dq[i]) / lim
-        if ratio > TAPER_FROM and out[i] * dq[i] > 0.0:
-            keep = (1.0 - ratio) / (1.0 - TAPER_FROM)
-            out[i] *= keep if keep > 0.0 else 0.0
         if ratio > 1.0:
             excess = dq[i] - lim if dq[i] > 0.0 else dq[i] + lim
             out[i] -= p[C_DQ] * excess
