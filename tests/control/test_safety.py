@@ -171,6 +171,19 @@ def test_joint_speed_above_the_limit_is_damped() -> None:
     assert mask == k.JOINT_VELOCITY
 
 
+@pytest.mark.parametrize(("fraction", "keep"), [(0.6, 1.0), (0.85, 0.5), (1.0, 0.0)])
+def test_the_whole_command_tapers_as_one_joint_nears_its_speed_limit(
+        fraction: float, keep: float) -> None:
+    layer = SafetyLayer(dt=0.001)
+    dq = np.zeros(7)
+    dq[5] = -fraction * 0.8 * fr3.DQ_MAX[5]  # joint 6 (turns the TCP about z: no TCP speed)
+    state = _state(dq=dq)
+    tau = np.array([0.5, -0.5, 0.3, 0.2, -0.1, 0.4, 0.1])  # along and against its motion
+    out, mask = _filter(layer, state, tau, tau * keep)  # (the rate limit starts there)
+    np.testing.assert_allclose(out, tau * keep, atol=1e-12)
+    assert mask == 0  # no intervention is counted before the limit
+
+
 def test_tcp_speed_above_the_limit_is_braked_with_a_capped_force() -> None:
     layer = SafetyLayer(dt=0.001)
     dq = np.zeros(7)
