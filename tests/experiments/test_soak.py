@@ -72,3 +72,12 @@ def test_soak_findings_keep_every_joint_below_its_speed_limit(name: str) -> None
     assert report.violations == []
     # Held at the safety layer's own limit (0.8 of Franka's), not just below Franka's.
     assert 0.7 < report.peak_joint_speed_ratio < 0.85
+
+
+def test_commands_that_stop_before_the_stream_began_are_not_expected_to_trip() -> None:
+    # The hour-long soak drew stale_commands at t=0.001, before the node's first command
+    # tick: there is no stream to go stale yet. Later, the same fault trips the watchdog.
+    early = Episode([(0.5, "move up 5 cm")], [(0.001, "stale_commands", 0.5)]).run(1.5)
+    late = Episode([(0.1, "move up 5 cm")], [(0.5, "stale_commands", 0.5)]).run(1.5)
+    assert early.violations == [] and late.violations == []
+    assert late.counts["commands"] == 1

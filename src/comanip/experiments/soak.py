@@ -174,7 +174,9 @@ class Episode:
         w = self.safety.cfg.watchdogs
         if name == "stale_commands":
             self._node_off_until = t + 1.5 * size
-            if 1.5 * size > w.commands_s + 0.002:
+            stream = self.safety.watchdogs["commands"]
+            # (Only a stream that has begun can go stale: the soak's hour drew one at t=0.001.)
+            if 1.5 * size > w.commands_s + 0.002 and stream.armed:
                 self._expect(t, w.commands_s + 0.002, "commands", name)
         elif name == "torque_nan":
             self._nan_ticks = 1 + int(4 * size)
