@@ -42,17 +42,13 @@ def _hold(robot: SimRobot, cell: Workcell, ticks: int) -> list[tuple[np.ndarray,
     out = []
     for i in range(ticks):
         s = robot.sense()
-        if i % robot_every(cell) == 0:
+        if i % cell.cfg.physics.ply_substeps == 0:
             lift = 0.2 * min(1.0, i / 500)
             cell.set_hand_positions(hands[0] + [0, 0, lift], hands[1] + [0, 0, lift])
         robot.actuate(KP * (q0 - s.q) - KD * s.dq)
         if i % 100 == 99:
             out.append((s.tcp_position.copy(), robot.external_wrench()))
     return out
-
-
-def robot_every(cell: Workcell) -> int:
-    return round(float(cell.model.opt.timestep) / cell.cfg.physics.timestep)
 
 
 @pytest.fixture(scope="module")

@@ -197,7 +197,7 @@ class Operator:
         self._lagging = np.zeros(3)
         # The hands act at the ply world's rate (every tick in one world, every other with
         # the 2 ms ply of the co-simulation): between its steps nothing they do is felt.
-        self.hand_every = max(1, round(float(cell.model.opt.timestep) / node.loop.backend.dt))
+        self.hand_every = cell.cfg.physics.ply_substeps
         self.dt = self.hand_every * node.loop.backend.dt  # the hands' period [s]
         self._ticks = 0
         self._felt = 0

@@ -170,13 +170,18 @@ class Episode:
         if cause not in self.safety.causes:
             self._expected.append((t, t + within_s, cause, fault))
 
+    def _live(self, watchdog: str, t: float) -> bool:
+        """Whether a watched stream can go stale now: it has begun (the hour drew a
+        stale_commands at t=0.001, before the first command tick) and is not already given
+        up for dead (a source released by a typed command cannot die until it beats)."""
+        dog = self.safety.watchdogs.get(watchdog)
+        return dog is not None and dog.armed and not dog.expired(t)
+
     def _inject(self, t: float, name: str, size: float) -> None:
         w = self.safety.cfg.watchdogs
         if name == "stale_commands":
             self._node_off_until = t + 1.5 * size
-            stream = self.safety.watchdogs["commands"]
-            # (Only a stream that has begun can go stale: the soak's hour drew one at t=0.001.)
-            if 1.5 * size > w.commands_s + 0.002 and stream.armed:
+            if 1.5 * size > w.commands_s + 0.002 and self._live("commands", t):
                 self._expect(t, w.commands_s + 0.002, "commands", name)
         elif name == "torque_nan":
             self._nan_ticks = 1 + int(4 * size)
@@ -188,10 +193,7 @@ class Episode:
             if self._person[1] < static_separation_m(self.safety.cfg.ssm) - 0.01:
                 self._expect(t, 0.04, "ssm", name)  # the next tracker frame
         elif name == "speech_crash":
-            beat = self.safety.watchdogs.get("heartbeat:speech")
-            if beat is not None and beat.armed and not beat.expired(t):
-                # (Not after a typed command released it: a source already given up for
-                # dead cannot die again until it beats.)
+            if self._live("heartbeat:speech", t):
                 self._expect(t, w.heartbeat_s + 0.002, "heartbeat:speech", name)
             self._speech_dead_until = t + 2.0 * size + 0.3
             self._speech_typed_at = t + 2.0 * size

@@ -35,6 +35,7 @@ from comanip.robot.backend import (
     RobotBackend,
     RobotState,
     TorqueCommand,
+    check_gripper_motion,
     clip_torque,
 )
 
@@ -166,23 +167,16 @@ class MirroredGripper:
         ops, self.ops = self.ops, []
         return ops
 
-    def _check(self, width: float, speed: float) -> None:
-        # The same argument checks as the real and simulated hands, so refusals happen here.
-        if not (0.0 <= width <= self.max_width):
-            raise ValueError(f"`width` must be in [0, {self.max_width}] m, got {width}")
-        if not (0.0 < speed <= 0.2):
-            raise ValueError(f"`speed` must be in (0, 0.2] m/s, got {speed}")
-
     def move(self, width: float, speed: float = 0.1) -> None:
         """Ask the fingers to move to `width`."""
-        self._check(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         self.ops.append({"op": "move", "width": width, "speed": speed})
         self._status, self._message = GripperStatus.MOVING, f"moving to {width * 100:.1f} cm"
 
     def grasp(self, width: float, speed: float = 0.1, force: float = 20.0,
               epsilon_inner: float = 0.005, epsilon_outer: float = 0.005) -> None:
         """Ask for a grasp of an object of `width`."""
-        self._check(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         if not (0.0 < force <= fr3.GRIPPER_FORCE_MAX_N):
             raise ValueError(f"`force` must be in (0, {fr3.GRIPPER_FORCE_MAX_N}] N, got {force}")
         self.ops.append({"op": "grasp", "width": width, "speed": speed, "force": force,

@@ -73,6 +73,14 @@ class GripperStatus(enum.Enum):
     FAILED = "failed"
 
 
+def check_gripper_motion(width: float, speed: float, max_width: float) -> None:
+    """The Franka Hand's argument ranges, checked alike by every gripper backend."""
+    if not (0.0 <= width <= max_width):
+        raise ValueError(f"`width` must be in [0, {max_width}] m, got {width}")
+    if not (0.0 < speed <= 0.2):
+        raise ValueError(f"`speed` must be in (0, 0.2] m/s, got {speed}")
+
+
 @runtime_checkable
 class Gripper(Protocol):
     """A parallel gripper with Franka Hand semantics (widths between the fingers, metres)."""

@@ -29,7 +29,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from comanip.errors import ComanipError, MissingDependencyError
 from comanip.robot import fr3
-from comanip.robot.backend import GripperStatus, RobotState, TorqueCommand, clip_torque
+from comanip.robot.backend import (
+    GripperStatus,
+    RobotState,
+    TorqueCommand,
+    check_gripper_motion,
+    clip_torque,
+)
 from comanip.robot.kinematics import ArmModel
 
 Array = NDArray[np.float64]
@@ -67,15 +73,9 @@ class FrankaGripper:
         self._status = GripperStatus.IDLE
         self._message = ""
 
-    def _check(self, width: float, speed: float) -> None:
-        if not (0.0 <= width <= self.max_width):
-            raise ValueError(f"`width` must be in [0, {self.max_width}] m, got {width}")
-        if not (0.0 < speed <= 0.2):
-            raise ValueError(f"`speed` must be in (0, 0.2] m/s, got {speed}")
-
     def move(self, width: float, speed: float = 0.1) -> None:
         """Start moving the fingers to `width`."""
-        self._check(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         self._future, self._kind = self._g.move_async(width, speed), "move"
         self._target = (width, 0.0, 0.0)
         self._status, self._message = GripperStatus.MOVING, f"moving to {width * 100:.1f} cm"
@@ -83,7 +83,7 @@ class FrankaGripper:
     def grasp(self, width: float, speed: float = 0.1, force: float = 20.0,
               epsilon_inner: float = 0.005, epsilon_outer: float = 0.005) -> None:
         """Start a grasp of an object of `width`."""
-        self._check(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         if not (0.0 < force <= fr3.GRIPPER_FORCE_MAX_N):
             raise ValueError(f"`force` must be in (0, {fr3.GRIPPER_FORCE_MAX_N}] N, got {force}")
         self._future = self._g.grasp_async(width, speed, force, epsilon_inner, epsilon_outer)

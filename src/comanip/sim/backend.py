@@ -20,6 +20,7 @@ from comanip.robot.backend import (
     GripperStatus,
     RobotState,
     TorqueCommand,
+    check_gripper_motion,
     clip_torque,
     clip_torque_into,
 )
@@ -215,15 +216,9 @@ class SimGripper:
         """What the last operation did or why it failed."""
         return self._message
 
-    def _check_width(self, width: float, speed: float) -> None:
-        if not (0.0 <= width <= self.max_width):
-            raise ValueError(f"`width` must be in [0, {self.max_width}] m, got {width}")
-        if not (0.0 < speed <= 0.2):
-            raise ValueError(f"`speed` must be in (0, 0.2] m/s, got {speed}")
-
     def move(self, width: float, speed: float = 0.1) -> None:
         """Move to `width` at `speed` with a limited force."""
-        self._check_width(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         self._mode, self._target, self._speed = "move", width, speed
         self._ref = self.width
         self._status, self._message = GripperStatus.MOVING, f"moving to {width * 100:.1f} cm"
@@ -239,7 +234,7 @@ class SimGripper:
     ) -> None:
         """Close towards `width` and squeeze with `force` [N]; success if the fingers stop
         within [width - epsilon_inner, width + epsilon_outer]."""
-        self._check_width(width, speed)
+        check_gripper_motion(width, speed, self.max_width)
         if not (0.0 < force <= fr3.GRIPPER_FORCE_MAX_N):
             raise ValueError(f"`force` must be in (0, {fr3.GRIPPER_FORCE_MAX_N}] N, got {force}")
         # Like the Franka Hand, a grasp closes until something stops the fingers (or they

@@ -77,8 +77,7 @@ class CoupledRobot(SimRobot):
 
     def __init__(self, robot_spec: mujoco.MjSpec, cell: Workcell) -> None:
         """Couple the FR3 of `robot_spec` to the cell built from the same spec."""
-        period = cell.cfg.physics.timestep
-        self.ratio = round(float(cell.model.opt.timestep) / period)
+        self.ratio = cell.cfg.physics.ply_substeps
         self.cell = cell
         self._cell_adr = _addresses(cell.model)
         model = arm_world(robot_spec, cell)
@@ -92,8 +91,7 @@ class CoupledRobot(SimRobot):
 
     def reset(self, q0: object = fr3.HOME_Q, gripper_width: float = 0.08) -> None:
         """Both worlds back to the start keyframe; no ply force yet."""
-        if hasattr(self, "cell"):
-            self.cell.reset()
+        self.cell.reset()
         super().reset(q0, gripper_width)  # type: ignore[arg-type]
         self._ticks_left = 0
         self.data.qfrc_applied[:] = 0.0
@@ -134,6 +132,6 @@ class CoupledRobot(SimRobot):
 
 def robot_for(cell: Workcell, robot_spec: mujoco.MjSpec) -> SimRobot:
     """The robot of a trial: one world when the ply runs at the control rate, else coupled."""
-    if cell.model.opt.timestep > cell.cfg.physics.timestep * 1.5:
+    if cell.cfg.physics.ply_substeps > 1:
         return CoupledRobot(robot_spec, cell)
     return SimRobot(cell.model, cell.data, keyframe=START_KEY)

@@ -10,19 +10,18 @@ or the robot, the environment does not collide with the robot.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import pathlib
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar, cast, get_args
+from typing import Any, Literal, get_args
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
-import yaml
 from numba import njit
 
+from comanip.core.yaml_config import check_range as _check_float
+from comanip.core.yaml_config import from_mapping, read_mapping
 from comanip.errors import ConfigError
 
 Array = npt.NDArray[np.float64]
@@ -67,11 +66,6 @@ _ALUMINIUM_RGBA = [0.75, 0.77, 0.8, 1.0]
 
 def _fail(key: str, allowed: str, value: object) -> ConfigError:
     return ConfigError(f"`{key}` must be {allowed}, got {value!r}")
-
-
-def _check_float(key: str, value: float, lo: float, hi: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
-        raise _fail(key, f"in [{lo:g}, {hi:g}]", value)
 
 
 def _check_vec(key: str, value: tuple[float, ...], n: int, lo: float, hi: float) -> None:
@@ -237,8 +231,7 @@ class PhysicsConfig:
     def __post_init__(self) -> None:
         _check_float("physics.timestep", self.timestep, 1e-4, 0.002)
         _check_float("physics.ply_timestep", self.ply_timestep, self.timestep, 0.004)
-        ratio = self.ply_timestep / self.timestep
-        if abs(ratio - round(ratio)) > 1e-6:
+        if abs(self.ply_timestep / self.timestep - self.ply_substeps) > 1e-6:
             raise _fail("physics.ply_timestep", f"a whole multiple of physics.timestep "
                         f"({self.timestep:g})", self.ply_timestep)
         # PGS and noslip are refused by MuJoCo for a discrete-integrated flex.
@@ -254,10 +247,15 @@ class PhysicsConfig:
         if not isinstance(self.robot_environment_contacts, bool):
             raise _fail("physics.robot_environment_contacts", "true or false",
                         self.robot_environment_contacts)
-        if self.robot_environment_contacts and round(ratio) > 1:
+        if self.robot_environment_contacts and self.ply_substeps > 1:
             # The arm's world of the co-simulation has no environment to touch.
             raise _fail("physics.robot_environment_contacts", "false unless "
                         "physics.ply_timestep equals physics.timestep", True)
+
+    @property
+    def ply_substeps(self) -> int:
+        """Control ticks per step of the ply's world (1: one world; sim/cosim.py)."""
+        return round(self.ply_timestep / self.timestep)
 
 
 @dataclass(frozen=True)
@@ -320,74 +318,13 @@ class WorkcellConfig:
         return self.scene == "obstacle"
 
 
-_C = TypeVar("_C")
-
-
-def _coerce(key: str, default: Any, value: Any) -> Any:
-    """Convert a YAML value to the type of the field's default, or raise naming the key."""
-    if dataclasses.is_dataclass(default):
-        if not isinstance(value, Mapping):
-            raise _fail(key, "a mapping", value)
-        return _from_mapping(type(default), value, f"{key}.")
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise _fail(key, "true or false", value)
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(key, "an integer", value)
-        return value
-    if isinstance(default, float):
-        if isinstance(value, str):
-            # PyYAML reads 2e8 (no dot, unsigned exponent) as a string: accept what float() reads.
-            try:
-                return float(value)
-            except ValueError:
-                raise _fail(key, "a number", value) from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _fail(key, "a number", value)
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise _fail(key, "a string", value)
-        return value
-    if isinstance(default, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise _fail(key, f"a list like {list(default)}", value)
-        if default and len(value) != len(default):
-            raise _fail(key, f"a list of {len(default)} items", value)
-        return tuple(_coerce(f"{key}[{i}]", default[0], v) for i, v in enumerate(value))
-    raise TypeError(f"no YAML conversion for {key}")  # a programming error, not a config one
-
-
-def _from_mapping(cls: type[_C], data: Mapping[str, Any], prefix: str = "") -> _C:
-    """Build dataclass `cls` from a mapping; unknown keys are errors, missing keys keep defaults."""
-    defaults = cls()
-    names = [f.name for f in dataclasses.fields(cast(Any, cls))]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ConfigError(f"unknown key(s) {[prefix + k for k in unknown]}; "
-                          f"allowed: {[prefix + n for n in names]}")
-    kwargs = {k: _coerce(prefix + k, getattr(defaults, k), v) for k, v in data.items()}
-    return cls(**kwargs)
-
-
 def load_workcell_config(path: str | pathlib.Path | None = None,
                          scene: str | None = None) -> WorkcellConfig:
     """Load the workcell YAML (default: comanip/config/workcell.yaml); `scene` overrides it."""
-    path = pathlib.Path(path) if path is not None else DEFAULT_CONFIG_PATH
-    try:
-        with path.open(encoding="utf-8") as f:
-            data = yaml.safe_load(f) or {}
-    except OSError as exc:
-        raise ConfigError(f"cannot read workcell config {path}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"workcell config {path} is not valid YAML: {exc}") from exc
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"workcell config {path} must be a mapping, got {type(data).__name__}")
+    data = read_mapping(path if path is not None else DEFAULT_CONFIG_PATH, "workcell config")
     if scene is not None:
         data = {**data, "scene": scene}
-    return _from_mapping(WorkcellConfig, data)
+    return from_mapping(WorkcellConfig, data)
 
 
 # ----------------------------------------------------------------------------- geometry

@@ -162,24 +162,25 @@ def _header(w: CdrWriter, stamp_s: float, frame_id: str) -> None:
     w.string(frame_id)
 
 
+def _stamped_float64s(stamp_s: float, frame_id: str, *parts: ArrayLike) -> bytes:
+    """A std_msgs/Header followed by float64 fields, in CDR (PoseStamped, WrenchStamped)."""
+    w = CdrWriter()
+    _header(w, stamp_s, frame_id)
+    for v in np.concatenate([np.ravel(part) for part in parts]).tolist():
+        w.float64(v)
+    return w.getvalue()
+
+
 def pose_stamped(stamp_s: float, position: ArrayLike, orientation_xyzw: ArrayLike,
                  frame_id: str = FRAME_ID) -> bytes:
     """geometry_msgs/PoseStamped in CDR."""
-    w = CdrWriter()
-    _header(w, stamp_s, frame_id)
-    for v in np.concatenate([np.ravel(position), np.ravel(orientation_xyzw)]).tolist():
-        w.float64(v)
-    return w.getvalue()
+    return _stamped_float64s(stamp_s, frame_id, position, orientation_xyzw)
 
 
 def wrench_stamped(stamp_s: float, force: ArrayLike, torque: ArrayLike,
                    frame_id: str = FRAME_ID) -> bytes:
     """geometry_msgs/WrenchStamped in CDR."""
-    w = CdrWriter()
-    _header(w, stamp_s, frame_id)
-    for v in np.concatenate([np.ravel(force), np.ravel(torque)]).tolist():
-        w.float64(v)
-    return w.getvalue()
+    return _stamped_float64s(stamp_s, frame_id, force, torque)
 
 
 def attachment(sequence_number: int, source_timestamp_ns: int, gid: bytes) -> bytes:

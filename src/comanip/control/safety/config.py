@@ -7,27 +7,15 @@ ISO 13855, ISO 10218-1, or what the normal trials were measured to need). A bad 
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import pathlib
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar, cast
 
-import yaml
-
+from comanip.core.yaml_config import check_range as _check
+from comanip.core.yaml_config import from_mapping, read_mapping
 from comanip.errors import ConfigError
 
 DEFAULT_SAFETY_CONFIG = pathlib.Path(__file__).resolve().parents[2] / "config" / "safety.yaml"
 MODES = ("robot_led", "hand_guided", "following")
-
-
-def _check(key: str, value: float, lo: float, hi: float, *, open_lo: bool = False) -> None:
-    ok = isinstance(value, int | float) and math.isfinite(value)
-    ok = ok and (value > lo if open_lo else value >= lo) and value <= hi
-    if not ok:
-        bracket = "(" if open_lo else "["
-        raise ConfigError(f"`{key}` must be in {bracket}{lo:g}, {hi:g}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -227,49 +215,7 @@ class SafetyConfig:
     watchdogs: Watchdogs = field(default_factory=Watchdogs)
 
 
-_C = TypeVar("_C")
-
-
-def _coerce(key: str, default: Any, value: Any) -> Any:
-    """A YAML value converted to the type of the field's default, or a ConfigError."""
-    if dataclasses.is_dataclass(default):
-        if not isinstance(value, Mapping):
-            raise ConfigError(f"`{key}` must be a mapping, got {value!r}")
-        return _build(type(default), value, f"{key}.")
-    if isinstance(default, int) and not isinstance(default, bool):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"`{key}` must be an integer, got {value!r}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"`{key}` must be a number, got {value!r}")
-        return float(value)
-    if isinstance(default, tuple):
-        if not isinstance(value, list | tuple) or len(value) != len(default):
-            raise ConfigError(f"`{key}` must be a list of {len(default)} numbers, got {value!r}")
-        return tuple(_coerce(f"{key}[{i}]", default[i], v) for i, v in enumerate(value))
-    raise TypeError(f"no YAML conversion for {key}")  # a programming error
-
-
-def _build(cls: type[_C], data: Mapping[str, Any], prefix: str = "") -> _C:
-    defaults = cls()
-    names = [f.name for f in dataclasses.fields(cast(Any, cls))]
-    unknown = sorted(set(data) - set(names))
-    if unknown:
-        raise ConfigError(f"unknown safety key(s) {[prefix + k for k in unknown]}; "
-                          f"allowed: {[prefix + n for n in names]}")
-    return cls(**{k: _coerce(prefix + k, getattr(defaults, k), v) for k, v in data.items()})
-
-
 def load_safety_config(path: str | pathlib.Path | None = None) -> SafetyConfig:
     """Read the safety YAML (default: the packaged config/safety.yaml)."""
-    p = pathlib.Path(path) if path is not None else DEFAULT_SAFETY_CONFIG
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
-    except OSError as exc:
-        raise ConfigError(f"cannot read safety config {p}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"safety config {p} is not valid YAML: {exc}") from exc
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"safety config {p} must be a mapping, got {type(data).__name__}")
-    return _build(SafetyConfig, data)
+    data = read_mapping(path if path is not None else DEFAULT_SAFETY_CONFIG, "safety config")
+    return from_mapping(SafetyConfig, data, "safety ")
