@@ -116,3 +116,37 @@ def test_pose_error_sign_convention() -> None:
     c = make(stiffness=[0] * 6, nullspace_stiffness=0.0)
     c.compute(Q, np.zeros(7), [0.35, -0.02, 0.5], [-1.0, 0, 0, 0], JAC)  # q = -q_d
     np.testing.assert_allclose(c.pose_error, [0.05, -0.02, 0, 0, 0, 0], atol=1e-15)
+
+
+def test_track_reference_sets_what_the_one_by_one_setters_would() -> None:
+    # The velocity feed-forward D v and the posture led by (d_ns / k_ns) dq.
+    tracked, manual = make(), make()
+    p, quat = np.array([0.35, -0.02, 0.45]), np.array([1.0, 0.0, 0.0, 0.0])
+    v, dq = np.array([0.2, -0.1, 0.05]), RNG.normal(size=7) * 0.1
+    tracked.track_reference(p, quat, v, Q, dq)
+    lead = manual.nullspace_damping / manual.nullspace_stiffness
+    manual.set_reference_pose(p, quat)
+    manual.set_nullspace_config(Q + lead * dq)
+    manual.apply_wrench(np.concatenate([manual.damping[:3] * v, np.zeros(3)]))
+    np.testing.assert_array_equal(tracked._state, manual._state)
+    lists = make()  # anything array-like takes the checked path, with the same result
+    lists.track_reference(p.tolist(), quat.tolist(), v.tolist(), Q.tolist(), dq.tolist())
+    np.testing.assert_array_equal(lists._state, manual._state)
+
+
+@pytest.mark.parametrize(
+    ("index", "value", "name"),
+    [(0, [0.3, 0.0], "position"), (0, [0.3, np.nan, 0.5], "position"),
+     (1, [1.0, 1.0, 0.0, 0.0], "unit quaternion"), (2, [np.inf, 0.0, 0.0], "velocity"),
+     (3, np.zeros(6), "q_posture"), (4, np.full(7, np.nan), "dq_posture")],
+)
+def test_track_reference_refuses_bad_input_and_writes_nothing(index: int, value: object,
+                                                              name: str) -> None:
+    c = make()
+    before = c._state.copy()
+    args: list[object] = [np.array([0.3, 0.0, 0.5]), np.array([1.0, 0.0, 0.0, 0.0]),
+                          np.zeros(3), Q.copy(), np.zeros(7)]
+    args[index] = np.asarray(value, dtype=np.float64)
+    with pytest.raises(ValueError, match=name):
+        c.track_reference(*args)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(c._state, before)

@@ -6,7 +6,6 @@ fake_franky.py): the same checks, so the controllers see the same interface on b
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import ModuleType
@@ -42,8 +41,7 @@ def sim(fake: ModuleType) -> Subject:
 
 def cosim(fake: ModuleType) -> Subject:
     """The arm of the co-simulated workcell (ply at 2 ms), the ply let go of."""
-    cfg = load_workcell_config()
-    cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, ply_timestep=0.002))
+    cfg = load_workcell_config(ply_timestep=0.002)
     spec = robot_spec()
     cell = Workcell.build(cfg, spec)
     robot = CoupledRobot(spec, cell)

@@ -27,9 +27,7 @@ KD = np.array([50.0, 50.0, 50.0, 20.0, 20.0, 20.0, 10.0])
 
 
 def _cell(ply_timestep: float, scene: str = "no_obstacle") -> tuple[Workcell, object]:
-    cfg = load_workcell_config(scene=scene)
-    cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
-                                                               ply_timestep=ply_timestep))
+    cfg = load_workcell_config(scene=scene, ply_timestep=ply_timestep)
     spec = robot_spec()
     return Workcell.build(cfg, spec), spec
 
@@ -111,9 +109,7 @@ def test_a_coupled_wrist_trial_settles_like_one_world_and_faster() -> None:
     short = dataclasses.replace(load_operator_config(), time_limit_s=60.0)
     results = {}
     for ply in (0.001, 0.002):
-        cfg = load_workcell_config(scene="no_obstacle")
-        cfg = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics,
-                                                                   ply_timestep=ply))
+        cfg = load_workcell_config(scene="no_obstacle", ply_timestep=ply)
         results[ply] = run_trial("wrist", "no_obstacle", 0, workcell_config=cfg,
                                  operator_config=short)
     one, two = results[0.001], results[0.002]
@@ -142,3 +138,21 @@ def test_trial_cli_refuses_a_ply_timestep_that_is_no_multiple(capsys: pytest.Cap
 
     rc = main(["trial", "--method", "predefined", "--ply-timestep", "0.0015", "--json"])
     assert rc == 2 and "whole multiple of physics.timestep" in capsys.readouterr().out
+
+
+def test_experiment_passes_its_ply_timestep_to_every_trial(monkeypatch: pytest.MonkeyPatch
+                                                           ) -> None:
+    from comanip.cli import build_parser
+    from comanip.experiments import runner
+
+    seen: list[float] = []
+    monkeypatch.setattr(runner, "run_trial",
+                        lambda *a, **k: seen.append(k["workcell_config"].physics.ply_timestep))
+    spec = runner.trial_specs(["wrist"], ["obstacle"], 1, seed=0)[0]
+    runner._run(spec, ply_timestep=0.002)
+    runner._run(spec)
+    assert seen == [0.002, load_workcell_config().physics.ply_timestep]
+    args = build_parser().parse_args(["experiment", "--ply-timestep", "0.002"])
+    assert args.ply_timestep == 0.002
+    with pytest.raises(ConfigError, match="whole multiple"):
+        load_workcell_config(ply_timestep=0.0025)

@@ -136,6 +136,32 @@ class CartesianImpedanceController:
         s[law.P_T : law.P_T + 3] = _vector("position", position, 3)
         s[law.QUAT_T : law.QUAT_T + 4] = _unit_quaternion("orientation_xyzw", orientation_xyzw)
 
+    def track_reference(self, position: ArrayLike, orientation_xyzw: ArrayLike,
+                        velocity: ArrayLike, q_posture: ArrayLike, dq_posture: ArrayLike
+                        ) -> None:
+        """Stream a moving reference, one call a tick (the targets of set_reference_pose,
+        set_nullspace_config and apply_wrench, checked and written in one compiled pass).
+
+        The law damps the absolute TCP velocity, so a moving reference would be trailed by
+        D v / K (8 cm at 0.3 m/s and 50 N/m): the commanded wrench is the feed-forward
+        D[:3] velocity (zero torque). The posture q_posture (e.g. an IK solution of the
+        reference) is led by its velocity, q_ns = q_posture + (d_ns / k_ns) dq_posture, so
+        that the nullspace term k_ns (q_ns - q) - d_ns dq is a PD on that trajectory instead
+        of a drag on the task through the damped projector.
+        """
+        fast = (type(position) is np.ndarray and type(orientation_xyzw) is np.ndarray
+                and type(velocity) is np.ndarray and type(q_posture) is np.ndarray
+                and type(dq_posture) is np.ndarray)
+        if fast and law.set_tracking_targets(self._state, position, orientation_xyzw,
+                                             velocity, q_posture, dq_posture):
+            return
+        # Anything else goes through the one-by-one checks, which name what is wrong.
+        law.set_tracking_targets(
+            self._state, _vector("position", position, 3),
+            _unit_quaternion("orientation_xyzw", orientation_xyzw),
+            _vector("velocity", velocity, 3), _vector("q_posture", q_posture, 7),
+            _vector("dq_posture", dq_posture, 7))
+
     def init_nullspace_config(self, q: ArrayLike) -> None:
         """Set the nullspace configuration at once (current = target)."""
         self.set_nullspace_config(q)

@@ -65,6 +65,35 @@ def set_stiffness_target(s: np.ndarray, stiffness: np.ndarray, nullspace: float)
 
 
 @njit(cache=True, nogil=True, fastmath=False)
+def set_tracking_targets(s: np.ndarray, position: np.ndarray, quat: np.ndarray,
+                         velocity: np.ndarray, q_posture: np.ndarray,
+                         dq_posture: np.ndarray) -> bool:
+    """Targets for a moving reference (CartesianImpedanceController.track_reference); False,
+    with nothing written, unless every input has its size, is finite and quat is a unit
+    quaternion (to 1e-3)."""
+    if (position.shape[0] != 3 or quat.shape[0] != 4 or velocity.shape[0] != 3
+            or q_posture.shape[0] != 7 or dq_posture.shape[0] != 7):
+        return False
+    for arr in (position, quat, velocity, q_posture, dq_posture):
+        for x in arr:
+            if not math.isfinite(x):
+                return False
+    norm = math.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    if abs(norm - 1.0) > 1e-3:
+        return False
+    lead = s[DN] / s[KN] if s[KN] > 1e-9 else 0.0
+    for i in range(3):
+        s[P_T + i] = position[i]
+        s[F_T + i] = s[D + i] * velocity[i]
+        s[F_T + 3 + i] = 0.0
+    for i in range(4):
+        s[QUAT_T + i] = quat[i]
+    for j in range(7):
+        s[QN_T + j] = q_posture[j] + lead * dq_posture[j]
+    return True
+
+
+@njit(cache=True, nogil=True, fastmath=False)
 def _filter(s: np.ndarray, cur: int, tgt: int, n: int, a: float) -> None:
     if a == 1.0:
         for i in range(n):

@@ -9,7 +9,6 @@ failed, or refused with the reason, in which case nothing moves.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,7 +28,12 @@ from comanip.coordinator import commands as c
 from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.parser import CommandParseError, parse_command
 from comanip.coordinator.stiffness import AXES, ComplianceState
-from comanip.coordinator.wrist import FollowState, WristFollower
+from comanip.coordinator.wrist import (
+    FollowState,
+    WristFollower,
+    clamp_lead,
+    friction_feedforward,
+)
 from comanip.core.messages import Reply, ReplyKind, SafetyEvent, WristPose
 from comanip.planning.cartesian_path import route_over_box
 from comanip.planning.trajectory import DynamicsScale, PathLimits
@@ -112,7 +116,6 @@ class ControllerNode:
         self.safety.listeners.append(self._on_safety)
         self._source = "text"  # the channel of the command being begun
         self._lead_clamped = False
-        self._follow_wrench = np.zeros(6)  # the feed-forward wrench of wrist following
         loop.pre_tick.append(self._on_tick)
 
     # --- inputs ----------------------------------------------------------------------
@@ -479,15 +482,13 @@ class ControllerNode:
         """Keep the wrist reference within the safety layer's lead of the TCP: when something
         holds the arm (a snag, a hand), the reference waits instead of winding the spring up
         (released, the arm would spring after it). Normal following lags by up to 5 cm."""
-        lead = self.wrist.reference - state.tcp_position
-        distance = math.sqrt(float(lead @ lead))
         limit = self.safety.cfg.tcp.reference_lead_m
+        # (Its velocity is zeroed too: the reference no longer moves freely.)
+        distance = clamp_lead(self.wrist.reference, self.wrist.velocity, state.tcp_position,
+                              limit)
         clamped = distance > limit
-        if clamped:
-            self.wrist.reference[:] = state.tcp_position + lead * (limit / distance)
-            self.wrist.velocity[:] = 0.0  # the reference no longer moves freely
-            if not self._lead_clamped:
-                self.safety.record(state.t, "reference_lead", lead_m=distance)
+        if clamped and not self._lead_clamped:
+            self.safety.record(state.t, "reference_lead", lead_m=distance)
         self._lead_clamped = clamped
 
     def _follow(self, state: RobotState) -> None:
@@ -499,35 +500,20 @@ class ControllerNode:
             if urgent:
                 self.safety.record(state.t, f"wrist_{event.state.value}")
         self._limit_lead(state)
-        imp = self.manager.impedance
-        velocity = self.wrist.velocity
-        imp.set_reference_pose(self.wrist.reference, self._wrist_quat)
-        sp = CartesianSetpoint(self.wrist.reference, self._wrist_quat, velocity)
+        reference, velocity = self.wrist.reference, self.wrist.velocity
         ik = self.manager.ik
-        ik.track(sp)
-        # Lead the posture by its velocity, q_ns = q_ik + (d_ns / k_ns) dq_ik, so the
-        # nullspace term kn (q_ns - q) - dn dq becomes a PD on the IK trajectory: the law
-        # damps absolute joint velocity, which would otherwise leak through the damped
-        # projector as drag on the task.
-        kn = imp.nullspace_stiffness
-        lead = imp.nullspace_damping / kn if kn > 1e-9 else 0.0
-        imp.set_nullspace_config(ik.q + lead * ik.dq)
-        # Feed-forward so that the reference is followed, not trailed: the law damps the
-        # absolute TCP velocity (a lag of D v / K: 8 cm at 0.3 m/s and 50 N/m) and the
-        # joints' dry friction holds the TCP back by F / K. Cancel both while the
-        # reference moves; at rest the feed-forward is zero.
-        wrench = self._follow_wrench
-        np.multiply(imp.damping[:3], velocity, out=wrench[:3])
-        imp.apply_wrench(wrench)
+        ik.track(CartesianSetpoint(reference, self._wrist_quat, velocity))
+        # The reference is followed, not trailed (velocity feed-forward), with the IK
+        # solution as the posture (see track_reference).
+        self.manager.impedance.track_reference(reference, self._wrist_quat, velocity, ik.q,
+                                               ik.dq)
         # Friction feed-forward towards where the IK trajectory wants the joints to go (its
         # velocity plus a pull-in of the joint error): moving, it cancels the drag; at rest
         # it cancels the stiction that would otherwise hold the TCP a few cm short (F / K:
         # 3 N against 50 N/m is 6 cm). Never more than each joint's own dry friction, and
         # limited to 0.1 Nm a tick so that it never steps.
-        wanted = ik.dq + _FRICTION_PULL_IN_PER_S * (ik.q - state.q)
-        target = _JOINT_FRICTION * np.tanh(wanted / 0.05)
-        ff = self.manager.feedforward
-        ff += np.clip(target - ff, -0.1, 0.1)
+        friction_feedforward(self.manager.feedforward, ik.q, ik.dq, state.q, _JOINT_FRICTION,
+                             _FRICTION_PULL_IN_PER_S, 0.1)
 
     def _do_CompliancePresetCommand(
         self, cmd: c.CompliancePresetCommand, state: RobotState

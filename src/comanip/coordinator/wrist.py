@@ -10,9 +10,11 @@ again (a new track is accepted after a few consistent frames).
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from comanip.coordinator.config import NodeConfig
@@ -37,6 +39,48 @@ class FollowEvent:
 
     state: FollowState
     text: str
+
+
+@njit(cache=True, nogil=True)
+def _advance(reference: np.ndarray, velocity: np.ndarray, wrist: np.ndarray,
+             offset: np.ndarray, min_z: float, limit: float, dt: float) -> None:
+    """Move `reference` towards wrist - offset (z at least min_z) by at most `limit`;
+    `velocity` = the step / dt. (Compiled: it runs every tick while following.)"""
+    step = np.empty(3)
+    for i in range(3):
+        step[i] = wrist[i] - offset[i] - reference[i]
+    step[2] = max(wrist[2] - offset[2], min_z) - reference[2]
+    distance = math.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
+    scale = limit / distance if distance > limit else 1.0
+    for i in range(3):
+        reference[i] += step[i] * scale
+        velocity[i] = step[i] * scale / dt
+
+
+@njit(cache=True, nogil=True)
+def clamp_lead(reference: np.ndarray, velocity: np.ndarray, tcp: np.ndarray,
+               limit: float) -> float:
+    """Pull `reference` back to within `limit` of the TCP (and zero its velocity when it
+    had to); returns how far ahead it was [m]."""
+    d0, d1, d2 = reference[0] - tcp[0], reference[1] - tcp[1], reference[2] - tcp[2]
+    distance = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if distance > limit:
+        scale = limit / distance
+        reference[0], reference[1], reference[2] = (tcp[0] + d0 * scale, tcp[1] + d1 * scale,
+                                                    tcp[2] + d2 * scale)
+        velocity[:] = 0.0
+    return distance
+
+
+@njit(cache=True, nogil=True)
+def friction_feedforward(ff: np.ndarray, q_ik: np.ndarray, dq_ik: np.ndarray, q: np.ndarray,
+                         friction: np.ndarray, pull_in_per_s: float, max_step: float) -> None:
+    """Move the friction feed-forward `ff` towards friction * tanh(wanted / 0.05 rad/s),
+    wanted = dq_ik + pull_in (q_ik - q), by at most `max_step` [Nm] per joint."""
+    for j in range(ff.shape[0]):
+        wanted = dq_ik[j] + pull_in_per_s * (q_ik[j] - q[j])
+        change = friction[j] * math.tanh(wanted / 0.05) - ff[j]
+        ff[j] += min(max(change, -max_step), max_step)
 
 
 class WristFollower:
@@ -66,12 +110,6 @@ class WristFollower:
         self._accepted = None
         self._candidates = []
         self.smoother.reset()
-
-    def target(self, wrist: Array) -> Array:
-        """Reference for a wrist position: wrist - offset, never below the minimum height."""
-        target = wrist - self.offset
-        target[2] = max(target[2], self.cfg.wrist_min_z_m)
-        return target
 
     def _plausible(self, a: WristPose, b: WristPose) -> bool:
         dt = max(b.stamp - a.stamp, 1e-3)
@@ -128,19 +166,15 @@ class WristFollower:
         else:
             new = FollowState.FOLLOWING
         self.state = new
-        self.velocity[:] = 0.0
         if new is FollowState.FOLLOWING:
             assert pose is not None
             # Predict the hand forward from its last detection (at most one frame gap).
             ahead = min(t - pose.stamp, 0.05)
-            step = self.target(self.smoothed + self.hand_velocity * ahead) - self.reference
-            distance = float(np.linalg.norm(step))
-            limit = self.cfg.wrist_max_speed_mps * speed_scale * dt
-            if distance > limit:
-                step *= limit / distance
-            self.reference += step
-            self.velocity[:] = step / dt
+            _advance(self.reference, self.velocity, self.smoothed + self.hand_velocity * ahead,
+                     self.offset, self.cfg.wrist_min_z_m,
+                     self.cfg.wrist_max_speed_mps * speed_scale * dt, dt)
         else:
+            self.velocity[:] = 0.0
             self.hand_velocity[:] = 0.0
         if new is previous:
             return None

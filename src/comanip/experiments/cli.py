@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from typing import Any
@@ -21,10 +20,7 @@ def _trial(args: argparse.Namespace) -> int:
 
     try:
         voice = _voice(args)
-        cell = load_workcell_config(scene=args.scene)
-        if args.ply_timestep is not None:  # the co-simulation (sim/cosim.py)
-            cell = dataclasses.replace(cell, physics=dataclasses.replace(
-                cell.physics, ply_timestep=args.ply_timestep))
+        cell = load_workcell_config(scene=args.scene, ply_timestep=args.ply_timestep)
         result = run_trial(args.method, args.scene, args.seed, speech=args.speech,
                            voice=voice, faults=args.fault, taps=trial_taps(args, voice),
                            workcell_config=cell)
@@ -89,7 +85,7 @@ def _experiment(args: argparse.Namespace) -> int:
         summary = run_experiment(args.methods, args.scenes, args.reps, args.jobs, args.out,
                                  args.seed, progress, speech=args.speech, voice=_voice(args),
                                  record_dir=args.record, executor=args.executor,
-                                 address=args.address)
+                                 address=args.address, ply_timestep=args.ply_timestep)
     except ComanipError as exc:
         bar.close()
         print(json.dumps({"error": str(exc)}))
@@ -123,6 +119,13 @@ def _speech_args(p: argparse.ArgumentParser) -> None:
                    help="audio: noise at this signal-to-noise ratio (default: a quiet room)")
 
 
+def _ply_timestep_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ply-timestep", type=float, default=None, metavar="S",
+                   help="step the ply's world at this period against the arm's 1 ms (co-"
+                        "simulation, sim/cosim.py; 0.001: one world; default: the workcell "
+                        "config)")
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `trial` and `experiment`."""
     t = subparsers.add_parser("trial", help="one simulated co-manipulation trial")
@@ -135,9 +138,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="inject a fault at trial time T_S [s] (repeatable): camera_dropout, "
                         "wrist_jump, second_person, operator_lets_go, ply_snag, asr_garbage, "
                         "speech_engine_crash, torque_nan, stale_commands")
-    t.add_argument("--ply-timestep", type=float, default=None, metavar="S",
-                   help="step the ply's world at this period against the arm's 1 ms (co-"
-                        "simulation; 0.002: about 1.5x faster; default: the workcell config)")
+    _ply_timestep_arg(t)
     add_trial_outputs(t)
     t.set_defaults(func=_trial)
     e = subparsers.add_parser("experiment", help="the paper's experiment: methods x scenes x reps")
@@ -148,5 +149,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--out", default="results", help="output folder (default results/)")
     e.add_argument("--seed", type=int, default=0)
     _speech_args(e)
+    _ply_timestep_arg(e)
     add_experiment_outputs(e)
     e.set_defaults(func=_experiment)

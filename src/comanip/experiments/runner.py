@@ -53,7 +53,7 @@ def trial_specs(methods: Sequence[str], scenes: Sequence[str], reps: int, seed: 
 
 
 def _run(spec: TrialSpec, speech: str = "typed", voice: VoiceConfig | None = None,
-         record_dir: str | None = None) -> TrialResult:
+         record_dir: str | None = None, ply_timestep: float | None = None) -> TrialResult:
     taps: list[Any] = []
     if record_dir is not None:
         from comanip.recording.mcap import trial_tap
@@ -61,7 +61,9 @@ def _run(spec: TrialSpec, speech: str = "typed", voice: VoiceConfig | None = Non
         path = Path(record_dir) / f"{spec.method}_{spec.scene}_{spec.rep}.mcap"
         taps.append(trial_tap(path, spec.method, spec.scene, spec.seed, speech=speech,
                               voice=voice))
-    return run_trial(spec.method, spec.scene, spec.seed, speech=speech, voice=voice, taps=taps)
+    cell = load_workcell_config(scene=spec.scene, ply_timestep=ply_timestep)
+    return run_trial(spec.method, spec.scene, spec.seed, speech=speech, voice=voice, taps=taps,
+                     workcell_config=cell)
 
 
 def _ratio(a: float, b: float) -> float | None:
@@ -83,19 +85,22 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
                    seed: int = 0, progress: Callable[[TrialResult, int, int], None] | None = None,
                    speech: str = "typed", voice: VoiceConfig | None = None,
                    record_dir: str | Path | None = None, executor: str = "processes",
-                   address: str | None = None) -> dict[str, Any]:
+                   address: str | None = None, ply_timestep: float | None = None
+                   ) -> dict[str, Any]:
     """Run the matrix, write results.json, report.md and the figures into out_dir.
 
     speech="audio": the operators speak through synthesis and the real recogniser.
     record_dir: one MCAP recording per trial there. executor="ray": the trials run as Ray
     tasks (on the cluster at `address`, else a local Ray instance), jobs unused.
+    ply_timestep: the co-simulation's ply period (default: the workcell config's).
     """
     specs = trial_specs(methods, scenes, reps, seed)
+    ply_timestep = load_workcell_config(ply_timestep=ply_timestep).physics.ply_timestep
     if jobs < 1:
         raise ExperimentError(f"--jobs must be >= 1, got {jobs}")
     if executor not in ("processes", "ray"):
         raise ExperimentError(f"unknown executor {executor!r}; known: processes, ray")
-    run = functools.partial(_run, speech=speech, voice=voice,
+    run = functools.partial(_run, speech=speech, voice=voice, ply_timestep=ply_timestep,
                             record_dir=None if record_dir is None else str(record_dir))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -139,6 +144,7 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         "stepping_real_time_factor": _ratio(sum(r.stepped_s for r in ordered),
                                             trial_wall - sum(r.build_s for r in ordered)),
         "simulated_s": round(sim_total, 1),
+        "ply_timestep_s": ply_timestep,
         "cpu_count": os.cpu_count(),
         "versions": _versions(),
         "obstacle": {"center": list(ob.bar_center), "size": [ob.length, ob.profile, ob.profile]},

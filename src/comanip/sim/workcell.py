@@ -318,12 +318,15 @@ class WorkcellConfig:
         return self.scene == "obstacle"
 
 
-def load_workcell_config(path: str | pathlib.Path | None = None,
-                         scene: str | None = None) -> WorkcellConfig:
-    """Load the workcell YAML (default: comanip/config/workcell.yaml); `scene` overrides it."""
+def load_workcell_config(path: str | pathlib.Path | None = None, scene: str | None = None,
+                         ply_timestep: float | None = None) -> WorkcellConfig:
+    """Load the workcell YAML (default: comanip/config/workcell.yaml); `scene` and
+    `ply_timestep` (physics.ply_timestep: the co-simulation's ply period) override it."""
     data = read_mapping(path if path is not None else DEFAULT_CONFIG_PATH, "workcell config")
     if scene is not None:
         data = {**data, "scene": scene}
+    if ply_timestep is not None:
+        data = {**data, "physics": {**(data.get("physics") or {}), "ply_timestep": ply_timestep}}
     return from_mapping(WorkcellConfig, data)
 
 
