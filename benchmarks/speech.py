@@ -73,15 +73,18 @@ def commands(quick: bool) -> list[str]:
     return phrases[::4] if quick else phrases
 
 
-def _hear(recogniser: PocketsphinxRecogniser, clip: np.ndarray) -> list:  # type: ignore[type-arg]
-    return list(SpeechPipeline(recogniser).run(ArraySource(clip).blocks()))
+def _hear(recogniser: PocketsphinxRecogniser, clip: np.ndarray,  # type: ignore[type-arg]
+          early_s: float | None) -> list:  # type: ignore[type-arg]
+    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s)
+    return list(pipeline.run(ArraySource(clip).blocks()))
 
 
 def _rng(*key: object) -> np.random.Generator:
     return np.random.default_rng(zlib.crc32(repr(key).encode()))
 
 
-def stop_reaction(recogniser: PocketsphinxRecogniser, synth: Synthesiser) -> float:
+def stop_reaction(recogniser: PocketsphinxRecogniser, synth: Synthesiser,
+                  early_s: float | None) -> float:
     """End of a spoken "stop" to the moving simulated robot decelerating [s]."""
     from comanip.coordinator.console import _session
 
@@ -96,7 +99,7 @@ def stop_reaction(recogniser: PocketsphinxRecogniser, synth: Synthesiser) -> flo
     clip = in_room(raw, _rng("stop", synth.name), lead_s=0.3, tail_s=1.0)
     t0 = loop.time
     t_end = t0 + 0.3 + speech_bounds(raw)[1]
-    pipeline, block = SpeechPipeline(recogniser), 480
+    pipeline, block = SpeechPipeline(recogniser, early_stop_s=early_s), 480
     for i in range(0, clip.size, block):
         loop.run_until(lambda i=i: loop.time >= t0 + (i + block) / 16000 - 1e-9, 1.0)
         for h in pipeline.feed(clip[i : i + block]):
@@ -115,7 +118,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a quarter of the commands, "
                         "a third of the voices, half the unrelated sentences")
+    parser.add_argument("--early-stop-s", type=float, default=SpeechPipeline.EARLY_STOP_S,
+                        metavar="S", help="quiet after which a 'stop' is acted on before the "
+                        f"endpointer closes (default {SpeechPipeline.EARLY_STOP_S}; 0: never)")
     args = parser.parse_args()
+    early_s = args.early_stop_s or None
     wall0 = time.perf_counter()
     recogniser = PocketsphinxRecogniser()
     confirm = GateConfig().confirm_below
@@ -123,7 +130,7 @@ def main() -> None:
     sentences = UNRELATED[::2] if args.quick else UNRELATED
     print(f"{len(phrases)} commands and {len(sentences)} unrelated sentences x "
           f"{len(synths)} voices ({', '.join(s.name for s in synths)}) x "
-          f"{len(CONDITIONS)} conditions")
+          f"{len(CONDITIONS)} conditions; 'stop' acted on after {early_s} s of quiet")
     rows: dict[str, dict[str, list[float]]] = {}
     per_voice: dict[str, list[bool]] = {}
     for synth in synths:
@@ -131,16 +138,18 @@ def main() -> None:
         for name, snr in CONDITIONS:
             r = rows.setdefault(name, {k: [] for k in (
                 "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "latency_ms",
-                "end_to_result_s")})
+                "end_to_result_s", "early")})
             for text in (*phrases, *sentences):
                 clip = in_room(said[text], _rng(text, synth.name, snr), snr)
-                heard = _hear(recogniser, clip)
+                heard = _hear(recogniser, clip, early_s)
                 accepted = [h for h in heard if not h.recognition.rejected]
                 end = 0.3 + speech_bounds(said[text])[1]
                 for h in heard:
                     r["latency_ms"].append(h.recognition.latency_ms)
                     r["end_to_result_s"].append(h.ready_s - end)
                 got = accepted[-1].recognition if accepted else None
+                if not text.startswith("stop"):  # an early "stop" here halts for nothing
+                    r["early"].append(any(h.early for h in heard))
                 if text in sentences:
                     r["false_accept"].append(got is not None)
                     continue
@@ -162,18 +171,18 @@ def main() -> None:
 
     print("\n| condition | exact | rejected | wrong | wrong, not asked back | false accepts "
           "| latency after endpoint [ms] median / p95 | end of speech -> result [ms] "
-          "median / p95 |")
-    print("|---|---|---|---|---|---|---|---|")
+          "median / p95 | stray early stops |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         lat, e2r = np.array(r["latency_ms"]), 1000 * np.array(r["end_to_result_s"])
         print(f"| {name} | {pct(r['exact'])} | {pct(r['rejected'])} | {pct(r['wrong'])} "
               f"| {pct(r['wrong_unasked'])} | {pct(r['false_accept'])} "
               f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
-              f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} |")
+              f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} |")
     print("\n| voice (clean) | exact |\n|---|---|")
     for name, xs in per_voice.items():
         print(f"| {name} | {pct(xs)} |")
-    reactions = [stop_reaction(recogniser, s) for s in synths]
+    reactions = [stop_reaction(recogniser, s, early_s) for s in synths]
     print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
           f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
           f"over {len(reactions)} voices (target <= 300 ms)")

@@ -47,3 +47,20 @@ def test_spoken_stop_halts_the_moving_robot(speech, recogniser) -> None:
     assert t_decel - t_end <= 0.3
     assert float(v[t >= t_decel + 0.6].max()) < 0.005  # at rest
     assert any(r.text == "stopping" and r.urgent for r in node.replies)
+
+
+def test_stop_is_heard_before_the_endpointer_and_once(clip, recogniser) -> None:
+    from comanip.perception.speech.audio import ArraySource
+
+    def hear(text: str, early_stop_s: float | None) -> list:  # type: ignore[type-arg]
+        pipeline = SpeechPipeline(recogniser, early_stop_s=early_stop_s)
+        return list(pipeline.run(ArraySource(clip(text)).blocks()))
+
+    early, late = hear("stop", SpeechPipeline.EARLY_STOP_S), hear("stop", None)
+    assert [h.early for h in early] == [True] and [h.early for h in late] == [False]
+    assert all(isinstance(h.recognition.command, StopCommand) for h in early + late)
+    # Two detector frames of quiet against the endpointer's 0.3 s window.
+    assert late[0].decided_s - early[0].decided_s >= 0.15
+    # A longer command that begins with "stop" still arrives whole once the endpointer closes.
+    final = [h for h in hear("stop following", SpeechPipeline.EARLY_STOP_S) if not h.early]
+    assert [h.recognition.text for h in final] == ["stop following"]

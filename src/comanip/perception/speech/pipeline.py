@@ -43,8 +43,13 @@ class Heard:
 class SpeechPipeline:
     """Endpointing and recognition of one continuous stream."""
 
+    # Quiet [s] after which a "stop" is acted on before the endpointer: two detector frames.
+    # (0.12 s: 118 ms median to the robot slowing; 0.06 s: 58 ms, with no stray early stop
+    # and the same accuracy on benchmarks/speech.py --quick.)
+    EARLY_STOP_S = 0.06
+
     def __init__(self, recogniser: Recogniser, splitter: UtteranceSplitter | None = None,
-                 early_stop_s: float | None = 0.12) -> None:
+                 early_stop_s: float | None = EARLY_STOP_S) -> None:
         from pocketsphinx import Vad
 
         self.recogniser = recogniser
