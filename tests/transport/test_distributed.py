@@ -181,3 +181,43 @@ def test_lost_coordinator_makes_control_hold(tmp_path: Path, port: int) -> None:
     assert control["holding"] == "lost the coordinator" and control["shutdown"] is None
     assert control["tcp_speed"] < 5e-3
     assert control["tcp"][0] - HOME_X < 0.25
+
+
+def test_spoken_commands_reach_the_robot_over_zenoh(tmp_path: Path, port: int) -> None:
+    """The perception process hears a recording (played on the simulated clock) through
+    the recogniser and the gate; the coordinator acts on what it heard, when it heard it."""
+    import numpy as np
+
+    from comanip.perception.speech.audio import (
+        SAMPLE_RATE,
+        in_room,
+        noise_floor,
+        speech_bounds,
+        write_wav,
+    )
+    from comanip.perception.speech.tts import EspeakSynthesiser
+
+    rng = np.random.default_rng(5)
+    said = EspeakSynthesiser("en-us", 160).synthesise("move backward")
+    audio = np.concatenate([in_room(said, rng), noise_floor(SAMPLE_RATE, rng).astype(np.int16)])
+    wav = write_wav(tmp_path / "said.wav", audio)
+    speech_end = 0.3 + speech_bounds(said)[1]
+    control = Node("control", port)
+    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
+    perception = Node("perception", port, "--audio", str(wav))
+    try:
+        out = coordinator.finish()
+        control.finish()
+        perception.finish()
+    finally:
+        for node in (control, coordinator, perception):
+            if node.proc.poll() is None:
+                node.proc.kill()
+    assert coordinator.proc.returncode == 0, coordinator.stderr()
+    assert any("heard 'move backwards': submitted" in line for line in perception.lines)
+    replies = out[-1]["summary"]["replies"]
+    assert [r["text"] for r in replies] == ["moving backward ten centimeters",
+                                            "moved backward ten centimeters"]
+    assert 0.2 <= replies[0]["t"] - speech_end <= 0.6  # heard after the endpointer's window
+    moved = out[-1]["summary"]["final_tcp"]["position"][0] - HOME_X
+    assert abs(moved + 0.1) < 0.01

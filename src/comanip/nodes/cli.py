@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from comanip.errors import ComanipError
+from comanip.perception.speech.cli import add_backend_args, recogniser_for
 from comanip.transport.config import DEFAULT_ENDPOINT, TransportConfig
 
 ROLES = ("perception", "coordinator", "control")
@@ -32,6 +33,22 @@ def _backend(args: argparse.Namespace) -> Any:  # a RobotBackend
     return SimRobot(build_robot_world())
 
 
+def _speech(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The perception node's speech input (--audio or --mic), or None."""
+    if not (args.audio or args.mic):
+        return None
+    if args.mic and args.clock != "wall":
+        raise ComanipError("--mic listens in real time: add --clock wall")
+    from comanip.perception.speech.audio import MicrophoneSource, read_wav
+    from comanip.perception.speech.gate import GateConfig
+    from comanip.perception.speech.pipeline import SpeechPipeline
+
+    return {"pipeline": SpeechPipeline(recogniser_for(args)),
+            "gate": GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word),
+            "audio": read_wav(args.audio) if args.audio else None,
+            "mic": MicrophoneSource(args.device) if args.mic else None}
+
+
 def _node(args: argparse.Namespace) -> int:
     from comanip.transport.zenoh_bus import ZenohBus
 
@@ -45,6 +62,7 @@ def _node(args: argparse.Namespace) -> int:
             script = parse_script(Path(args.script).read_text())
         config = _transport(args)
         backend = _backend(args) if args.role == "control" else None
+        speech = _speech(args) if args.role == "perception" else None
         bus = ZenohBus(config, args.role)
     except (ComanipError, OSError) as exc:
         print(f"comanip node {args.role}: {exc}", file=sys.stderr)
@@ -68,7 +86,7 @@ def _node(args: argparse.Namespace) -> int:
                                     args.sync_timeout, ros2, args.record)
         from comanip.nodes import perception
 
-        return perception.main(bus, script, args.clock, args.stdin)
+        return perception.main(bus, script, args.clock, args.stdin, speech)
     finally:
         bus.close()
 
@@ -137,4 +155,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     pe = p.add_argument_group("perception")
     pe.add_argument("--script", metavar="FILE", help='lines "TIME_S COMMAND TEXT"')
     pe.add_argument("--stdin", action="store_true", help="publish lines typed on stdin")
+    said = pe.add_mutually_exclusive_group()
+    said.add_argument("--audio", metavar="FILE.wav", help="speech to recognise: played on "
+                      "the simulated clock, or in real time with --clock wall")
+    said.add_argument("--mic", action="store_true", help="speech from the microphone "
+                      "(--clock wall)")
+    pe.add_argument("--device", help="--mic: input device (index or name; default: the default)")
+    pe.add_argument("--confirm-below", type=float, default=0.8,
+                    help="ask back motion commands heard with less confidence (0..1)")
+    pe.add_argument("--wake-word", action="store_true",
+                    help="commands must start with 'robot' ('stop' never needs it)")
+    add_backend_args(pe)
     p.set_defaults(func=_node)

@@ -1,33 +1,45 @@
-"""`comanip node perception`: what people say (typed or scripted here) to the controller node.
+"""`comanip node perception`: what people say (spoken, typed or scripted) to the controller node.
 
 A script (lines "TIME_S COMMAND TEXT", as `comanip console --script`) runs on the
 simulated clock: at each ClockTick it publishes what is due before the next one, then
 acknowledges; on the wall clock it publishes each line at its time from the start, and
-`--stdin` publishes typed lines at once. Replies are printed as a TTS node would say them.
-A coordinator that goes away is announced; on the simulated clock the node then exits.
+`--stdin` publishes typed lines at once. Speech (`--audio FILE.wav`, or `--mic` on the wall
+clock) goes through the recogniser and the command gate (comanip.perception.speech) and is
+published as parsed commands from the voice; on the simulated clock a recording plays out
+tick by tick, each command stamped when its recognition exists. Replies (and the gate's
+questions) are printed as a TTS node would say them. A coordinator that goes away is
+announced; on the simulated clock the node then exits.
 """
 
 from __future__ import annotations
 
+import json
 import queue
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any
 
 from comanip.core import topics
 from comanip.core.messages import ClockAck, ClockTick, CommandRequest, Reply, Shutdown
 from comanip.transport.zenoh_bus import Peers, ZenohBus
+
+if TYPE_CHECKING:
+    from comanip.coordinator.commands import Command
+    from comanip.perception.speech.hearing import Hearing, Recording
 
 
 class PerceptionNode:
     """Scripted or typed commands out, replies in (see the module docstring)."""
 
     def __init__(self, bus: ZenohBus, script: list[tuple[float, str]], clock: str = "sim",
-                 name: str = "perception", say: Callable[[str], None] | None = None) -> None:
+                 name: str = "perception", say: Callable[[str], None] | None = None,
+                 recording: Recording | None = None) -> None:
         self.bus, self.clock, self.name = bus, clock, name
         self.pending = sorted(script, key=lambda e: e[0])
         self.say = say or (lambda text: print(text, flush=True))
+        self.recording = recording  # speech played on the simulated clock
         self.shutdown: str | None = None
         self.coordinator_lost = False
         self.sent = 0  # commands published (the clock ack says how many)
@@ -46,12 +58,19 @@ class PerceptionNode:
         self.bus.publish(topics.COMMANDS, request)
         self.sent += 1
 
+    def spoken(self, t: float, command: Command) -> None:
+        """Publish a command the gate let through, as said at t [s]."""
+        self._publish(CommandRequest(t, command=json.dumps(command.to_json()), source="voice"))
+
     def _on_tick(self, tick: ClockTick) -> None:
         if self.clock != "sim":
             return
-        self._publish_until(tick.t + tick.period)
-        self.bus.publish(topics.CLOCK_ACK,
-                         ClockAck(tick.t, self.name, done=not self.pending, sent=self.sent))
+        end = tick.t + tick.period
+        if self.recording is not None:
+            self.recording.advance(end)
+        self._publish_until(end)
+        done = not self.pending and (self.recording is None or self.recording.done)
+        self.bus.publish(topics.CLOCK_ACK, ClockAck(tick.t, self.name, done=done, sent=self.sent))
 
     def _on_reply(self, reply: Reply) -> None:
         self.say(f"[{reply.t:7.2f} s] robot ({reply.kind.value}): {reply.text}")
@@ -64,8 +83,10 @@ class PerceptionNode:
             self.coordinator_lost = True
             print("comanip node perception: lost the coordinator", file=sys.stderr)
 
-    def run(self, typed: queue.Queue[str | None] | None = None) -> int:
-        """Until the session ends; 3 when the coordinator went away (simulated clock)."""
+    def run(self, typed: queue.Queue[str | None] | None = None,
+            heard: queue.Queue[Any] | None = None, hearing: Hearing | None = None) -> int:
+        """Until the session ends; 3 when the coordinator went away (simulated clock).
+        Wall clock: `typed` lines and `heard` recognitions (acted on by `hearing`)."""
         if self.clock == "wall":  # the script's clock starts once someone listens
             while "coordinator" not in self.peers.alive and self.shutdown is None:
                 self.bus.spin(0.1)
@@ -81,6 +102,8 @@ class PerceptionNode:
                 if line is None:
                     return 0
                 self._publish(CommandRequest(time.monotonic() - start, text=line))
+            while heard is not None and hearing is not None and not heard.empty():
+                hearing.hear(heard.get(), time.monotonic() - start)
         return 0
 
 
@@ -98,7 +121,33 @@ def stdin_lines() -> queue.Queue[str | None]:
     return lines
 
 
-def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool) -> int:
-    """Run the perception node."""
+def heard_lines(blocks: Iterator[Any], hearing: Hearing) -> queue.Queue[Any]:
+    """What the speech pipeline hears in a stream of audio blocks, from a daemon thread."""
+    heard: queue.Queue[Any] = queue.Queue()
+
+    def listen() -> None:
+        for h in hearing.pipeline.run(blocks):
+            heard.put(h)
+
+    threading.Thread(target=listen, name="microphone", daemon=True).start()
+    return heard
+
+
+def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool,
+         speech: dict[str, Any] | None = None) -> int:
+    """Run the perception node. speech: {"pipeline": SpeechPipeline, "gate": GateConfig,
+    "audio": samples to play, or "mic": a MicrophoneSource (wall clock)}."""
     node = PerceptionNode(bus, script, clock)
-    return node.run(stdin_lines() if typed else None)
+    hearing, heard = None, None
+    if speech:
+        from comanip.perception.speech.audio import ArraySource
+        from comanip.perception.speech.hearing import Hearing, Recording
+
+        hearing = Hearing(speech["pipeline"], node.spoken, node.say, speech.get("gate"),
+                          log=node.say)
+        if clock == "sim":
+            node.recording = Recording(speech["audio"], hearing)
+        else:
+            source = speech.get("mic") or ArraySource(speech["audio"], realtime=True)
+            heard = heard_lines(source.blocks(), hearing)
+    return node.run(stdin_lines() if typed else None, heard, hearing)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import queue
+import time
 import wave
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -165,15 +166,21 @@ class AudioSource(Protocol):
 
 
 class ArraySource:
-    """Audio already in memory (a WAV's samples, a synthesised clip) in fixed blocks."""
+    """Audio already in memory (a WAV's samples, a synthesised clip) in fixed blocks;
+    `realtime`: each block when a microphone would have delivered it (wall clock)."""
 
-    def __init__(self, samples: ArrayLike, block_s: float = 0.03) -> None:
+    def __init__(self, samples: ArrayLike, block_s: float = 0.03, realtime: bool = False
+                 ) -> None:
         self.samples = to_int16(np.asarray(samples))
         self.block = max(1, round(block_s * SAMPLE_RATE))
+        self.realtime = realtime
 
     def blocks(self) -> Iterator[Samples]:
         """Yield the samples in blocks of block_s."""
+        start = time.monotonic()
         for i in range(0, self.samples.size, self.block):
+            if self.realtime:
+                time.sleep(max(0.0, start + (i + self.block) / SAMPLE_RATE - time.monotonic()))
             yield self.samples[i : i + self.block]
 
 

@@ -14,7 +14,8 @@ from typing import Any
 from comanip.errors import ComanipError
 
 
-def _recogniser(args: argparse.Namespace) -> Any:
+def recogniser_for(args: argparse.Namespace) -> Any:
+    """The recogniser that --backend / --whisper-model name (see add_backend_args)."""
     from comanip.perception.speech.asr import (
         PocketsphinxRecogniser,
         WhisperConfig,
@@ -49,7 +50,7 @@ def _recognize(args: argparse.Namespace) -> int:
             paths = [p.strip() for p in text.splitlines() if p.strip()]
         else:
             paths = [args.wav]
-        recogniser = _recogniser(args)
+        recogniser = recogniser_for(args)
         rejected = False
         for path in paths:
             rec = recognise(recogniser, read_wav(path))
@@ -96,7 +97,7 @@ def _listen(args: argparse.Namespace) -> int:
         mic = MicrophoneSource(args.device)
         gate_cfg = GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word,
                               push_to_talk=args.push_to_talk)
-        pipeline = SpeechPipeline(_recogniser(args))
+        pipeline = SpeechPipeline(recogniser_for(args))
         player, where = default_player(args.replies_wav)
         tts = TtsNode(synthesiser(args.voice), player)
     except ComanipError as exc:
@@ -146,7 +147,8 @@ def _talk_key(gate: Any) -> None:
         print("  talking" if gate.talking else "  not talking")
 
 
-def _backend_args(p: argparse.ArgumentParser) -> None:
+def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """--backend and --whisper-model."""
     p.add_argument("--backend", choices=("pocketsphinx", "whisper"), default="pocketsphinx")
     p.add_argument("--whisper-model", metavar="DIR",
                    help="faster-whisper: a CTranslate2 model directory (e.g. tiny.en)")
@@ -162,7 +164,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("wav", nargs="?", metavar="FILE.wav", help="one utterance, 16-bit PCM")
     source.add_argument("--file", metavar="LIST", help="one WAV path per line ('-': stdin)")
     rec.add_argument("--json", action="store_true", help="one JSON object per file")
-    _backend_args(rec)
+    add_backend_args(rec)
     rec.set_defaults(func=_recognize)
 
     say = actions.add_parser("say", help="speak a text (or write it to a WAV)")
@@ -184,5 +186,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="commands count only while talking is on (Enter toggles)")
     listen.add_argument("--replies-wav", default="replies", metavar="DIR",
                         help="where replies go as WAV files when there is no speaker")
-    _backend_args(listen)
+    add_backend_args(listen)
     listen.set_defaults(func=_listen)
