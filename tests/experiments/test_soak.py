@@ -74,6 +74,17 @@ def test_soak_findings_keep_every_joint_below_its_speed_limit(name: str) -> None
     assert 0.7 < report.peak_joint_speed_ratio < 0.85
 
 
+def test_a_short_outage_inside_a_long_one_does_not_end_it() -> None:
+    # The hour-long soak's one finding, as hypothesis shrank it (episode 340 of 360): a
+    # stale_commands of 1.2 s at 0.001 s, then one of 0 s at 0.003 s, brought the node back
+    # at once, so the expected watchdog trip never came. Outages now last to the later end.
+    faults = [(0.00286, "stale_commands", 1.192092896e-07), (0.0, "stale_commands", 0.0),
+              (1.192092896e-07, "stale_commands", 0.8299810941026069)]
+    report = Episode([], faults, seed=345).run(1.5)
+    assert report.violations == []
+    assert report.counts["commands"] == 1  # tripped once, during the long outage
+
+
 def test_commands_that_stop_before_the_stream_began_are_not_expected_to_trip() -> None:
     # The hour-long soak drew stale_commands at t=0.001, before the node's first command
     # tick: there is no stream to go stale yet. Later, the same fault trips the watchdog.

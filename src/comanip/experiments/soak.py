@@ -180,7 +180,9 @@ class Episode:
     def _inject(self, t: float, name: str, size: float) -> None:
         w = self.safety.cfg.watchdogs
         if name == "stale_commands":
-            self._node_off_until = t + 1.5 * size
+            # Overlapping outages of a kind last until the later one ends (a short one
+            # drawn inside a long one must not bring the node back early).
+            self._node_off_until = max(self._node_off_until, t + 1.5 * size)
             if 1.5 * size > w.commands_s + 0.002 and self._live("commands", t):
                 self._expect(t, w.commands_s + 0.002, "commands", name)
         elif name == "torque_nan":
@@ -195,8 +197,10 @@ class Episode:
         elif name == "speech_crash":
             if self._live("heartbeat:speech", t):
                 self._expect(t, w.heartbeat_s + 0.002, "heartbeat:speech", name)
-            self._speech_dead_until = t + 2.0 * size + 0.3
-            self._speech_typed_at = t + 2.0 * size
+            self._speech_dead_until = max(self._speech_dead_until, t + 2.0 * size + 0.3)
+            typed = t + 2.0 * size  # the person types once the voice has failed a while
+            pending = self._speech_typed_at
+            self._speech_typed_at = typed if math.isinf(pending) else max(pending, typed)
         elif name == "overrun":
             self.clock.late_reads = 2 * (1 + int(39 * size))
             if self.clock.late_reads >= 2 * w.overrun_trip_ticks:
@@ -214,7 +218,7 @@ class Episode:
             if hard:
                 self._expect(t, 0.1, "force", name)
         elif name == "wrist_dropout":
-            self._wrist_off_until = t + size
+            self._wrist_off_until = max(self._wrist_off_until, t + size)
         elif name == "wrist_jump":
             self._wrist_jump = True
 
