@@ -18,7 +18,7 @@ import queue
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from comanip.core import topics
@@ -121,18 +121,6 @@ def stdin_lines() -> queue.Queue[str | None]:
     return lines
 
 
-def heard_lines(blocks: Iterator[Any], hearing: Hearing) -> queue.Queue[Any]:
-    """What the speech pipeline hears in a stream of audio blocks, from a daemon thread."""
-    heard: queue.Queue[Any] = queue.Queue()
-
-    def listen() -> None:
-        for h in hearing.pipeline.run(blocks):
-            heard.put(h)
-
-    threading.Thread(target=listen, name="microphone", daemon=True).start()
-    return heard
-
-
 def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool,
          speech: dict[str, Any] | None = None) -> int:
     """Run the perception node. speech: {"pipeline": SpeechPipeline, "gate": GateConfig,
@@ -143,11 +131,11 @@ def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool
         from comanip.perception.speech.audio import ArraySource
         from comanip.perception.speech.hearing import Hearing, Recording
 
-        hearing = Hearing(speech["pipeline"], node.spoken, node.say, speech.get("gate"),
-                          log=node.say)
+        hearing = Hearing(speech["pipeline"], node.spoken, lambda text, _urgent: node.say(text),
+                          speech.get("gate"), log=node.say)
         if clock == "sim":
             node.recording = Recording(speech["audio"], hearing)
         else:
             source = speech.get("mic") or ArraySource(speech["audio"], realtime=True)
-            heard = heard_lines(source.blocks(), hearing)
+            heard = hearing.listen(source.blocks())
     return node.run(stdin_lines() if typed else None, heard, hearing)

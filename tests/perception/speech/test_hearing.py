@@ -22,7 +22,7 @@ def test_a_recording_on_the_sim_clock_submits_each_command_when_it_is_heard(
     submitted: list[tuple[float, Command]] = []
     said: list[str] = []
     hearing = Hearing(SpeechPipeline(recogniser), lambda t, c: submitted.append((t, c)),
-                      said.append)
+                      lambda text, _urgent: said.append(text))
     recording = Recording(audio, hearing, t0=2.0)
     t = 2.0
     while not recording.done:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import queue
 import sys
 import threading
 import time
@@ -89,7 +88,8 @@ def _say(args: argparse.Namespace) -> int:
 def _listen(args: argparse.Namespace) -> int:
     """Handler of `listen`: microphone -> gate -> controller node on the simulated FR3."""
     from comanip.perception.speech.audio import MicrophoneSource
-    from comanip.perception.speech.gate import CommandGate, GateConfig
+    from comanip.perception.speech.gate import GateConfig
+    from comanip.perception.speech.hearing import Hearing
     from comanip.perception.speech.pipeline import SpeechPipeline
     from comanip.perception.speech.tts import TtsNode, default_player, synthesiser
 
@@ -108,26 +108,18 @@ def _listen(args: argparse.Namespace) -> int:
     loop, node = _session()
     node.subscribers.append(tts.on_reply)
     node.subscribers.append(lambda r: print(f"  [{r.t:7.2f} s] robot ({r.kind.value}): {r.text}"))
-    gate = CommandGate(lambda c: node.submit(c, source="voice"), tts.say, gate_cfg)
-    heard: queue.Queue[Any] = queue.Queue()
-
-    def hear() -> None:
-        for h in pipeline.run(mic.blocks()):
-            heard.put(h)
-
-    threading.Thread(target=hear, name="microphone", daemon=True).start()
+    hearing = Hearing(pipeline, lambda _t, c: node.submit(c, source="voice"), tts.say, gate_cfg,
+                      log=lambda line: print(f"  {line}"))
+    heard = hearing.listen(mic.blocks())
     if args.push_to_talk:
-        threading.Thread(target=_talk_key, args=(gate,), daemon=True).start()
+        threading.Thread(target=_talk_key, args=(hearing.gate,), daemon=True).start()
     print(f"comanip listen: microphone {mic.name!r}, replies to the {where}; "
           f"say e.g. 'move up' or 'stop' (Ctrl+C to leave). Robot: simulated FR3.")
     wall0, sim0 = time.monotonic(), loop.time
     try:
         while True:
             while not heard.empty():
-                h = heard.get()
-                outcome = gate.hear(h.recognition, loop.time)
-                print(f"  heard {h.recognition.text or '(nothing)'!r}: {outcome.action.value}"
-                      f" (confidence {h.recognition.confidence:.2f}) {outcome.note}")
+                hearing.hear(heard.get(), loop.time)
             loop.run_for(0.01)
             # The simulated robot runs on the wall clock here: a person is talking to it.
             time.sleep(max(0.0, (loop.time - sim0) - (time.monotonic() - wall0)))

@@ -9,7 +9,10 @@ a live microphone would charge them.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import queue
+import threading
+from collections import deque
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -23,14 +26,14 @@ class Hearing:
     """Recognitions through the gate (ask back, wake word, not listening) to `submit`."""
 
     def __init__(self, pipeline: SpeechPipeline, submit: Callable[[float, Command], None],
-                 say: Callable[[str], None], config: GateConfig | None = None,
+                 say: Callable[[str, bool], None], config: GateConfig | None = None,
                  log: Callable[[str], None] | None = None) -> None:
+        """say(text, urgent): the gate's questions and answers, for a TTS node."""
         self.pipeline = pipeline
         self._t = 0.0  # when the recognition being acted on exists [s]
-        self.gate = CommandGate(lambda command: submit(self._t, command),
-                                lambda text, _urgent: say(text), config)
+        self.gate = CommandGate(lambda command: submit(self._t, command), say, config)
         self.log = log or (lambda text: None)
-        self.heard: list[tuple[float, Heard, GateOutcome]] = []
+        self.heard: deque[tuple[float, Heard, GateOutcome]] = deque(maxlen=100)  # the latest
 
     def hear(self, heard: Heard, t: float) -> GateOutcome:
         """Act on one recognition whose result exists at clock time t [s]."""
@@ -41,6 +44,18 @@ class Hearing:
         self.log(f"[{t:7.2f} s] heard {rec.text or '(nothing)'!r}: {outcome.action.value} "
                  f"(confidence {rec.confidence:.2f}){' ' + outcome.note if outcome.note else ''}")
         return outcome
+
+    def listen(self, blocks: Iterable[Samples]) -> queue.Queue[Heard]:
+        """Run the pipeline over a live stream (a microphone) in a daemon thread; what it
+        hears arrives on the queue, to be acted on with `hear` where the clock is."""
+        heard: queue.Queue[Heard] = queue.Queue()
+
+        def run() -> None:
+            for h in self.pipeline.run(blocks):
+                heard.put(h)
+
+        threading.Thread(target=run, name="microphone", daemon=True).start()
+        return heard
 
 
 class Recording:
