@@ -2,8 +2,9 @@
 
 1. Per backend: frames per second and camera-to-wrist-pose latency (pose network +
    tracker on a 640x480 frame; the frame's transport from the camera is not included),
-   median and p95 over `--frames` frames of a real photo (zidane.jpg scaled to 640x480).
-   `cpu ms` is the thread's CPU time per frame: on a shared machine it shows the cost
+   median and p95 over `--frames` frames of a real photo (zidane.jpg scaled to 640x480),
+   with onnxruntime on every core (the default) and on one. `cpu ms` is the calling
+   thread's CPU time per frame (with one thread): on a shared machine it shows the cost
    when wall time is inflated by other processes.
 2. In simulation: the workcell filmed by the simulated D435 (depth noise ~ z^2, holes,
    keypoint jitter) while the operator's right hand moves on a figure of eight (0.15 m,
@@ -36,6 +37,7 @@ from comanip.perception.vision.camera import RGBDFrame  # noqa: E402
 from comanip.perception.vision.geometry import CameraCalibration, Intrinsics  # noqa: E402
 from comanip.perception.vision.pose import PoseEstimator  # noqa: E402
 from comanip.perception.vision.tracker import TrackerConfig, WristTracker  # noqa: E402
+from comanip.perception.vision.yolo_onnx import available_cores  # noqa: E402
 
 PHOTO = pathlib.Path(__file__).resolve().parents[1] / "tests" / "data" / "vision" / "zidane.jpg"
 
@@ -109,15 +111,17 @@ def main() -> None:
                         help="extra .onnx/.pt models to time")
     args = parser.parse_args()
     rows = []
-    for imgsz in (320, 416, 640):
-        rows.append(speed(f"default yolo11n-pose onnx @{imgsz}", load_estimator(imgsz=imgsz),
-                          args.frames))
+    cores = available_cores()
+    for imgsz, threads in ((320, None), (320, 1), (416, None), (640, None)):
+        label = f"{cores} threads" if threads is None else f"{threads} thread"
+        rows.append(speed(f"default yolo11n-pose onnx @{imgsz}, {label}",
+                          load_estimator(imgsz=imgsz, threads=threads), args.frames))
     for model in args.model:
         rows.append(speed(model, load_estimator(model), args.frames))
-    print(f"{'backend (640x480 frames)':38s} {'FPS':>6s} {'median ms':>10s} {'p95 ms':>8s} "
+    print(f"{'backend (640x480 frames)':46s} {'FPS':>6s} {'median ms':>10s} {'p95 ms':>8s} "
           f"{'cpu ms':>7s}")
     for row in rows:
-        print(f"{row['backend']:38s} {row['fps']:6.1f} {row['median_ms']:10.1f} "
+        print(f"{row['backend']:46s} {row['fps']:6.1f} {row['median_ms']:10.1f} "
               f"{row['p95_ms']:8.1f} {row['cpu_ms']:7.1f}")
     print()
     print(f"{'simulated D435, figure-eight hand':38s} {'RMS mm':>7s} {'raw RMS mm':>10s} "

@@ -11,7 +11,7 @@ from comanip.cli import main
 from comanip.perception.vision.backends import _graph, default_checkpoint, load_estimator
 from comanip.perception.vision.errors import VisionError
 from comanip.perception.vision.pose import COCO_KEYPOINTS
-from comanip.perception.vision.yolo_onnx import letterbox, nms, rect_input_shape
+from comanip.perception.vision.yolo_onnx import available_cores, letterbox, nms, rect_input_shape
 
 from .conftest import DATA, read_rgb
 
@@ -51,6 +51,18 @@ def test_two_people_and_the_pointing_wrist_in_zidane(estimator, zidane) -> None:
     # Boxes hold their people: Zidane left of Ancelotti, both full height of the frame.
     boxes = sorted((p.box for p in persons), key=lambda b: b[0])
     assert boxes[0][0] < 200 and boxes[1][0] > 700 and boxes[1][1] < 60
+
+
+def test_one_thread_finds_the_same_keypoints_as_every_core(estimator, zidane) -> None:
+    assert estimator.threads == available_cores() >= 1
+    one = load_estimator(threads=1)
+    assert one.threads == 1
+    a, b = estimator.detect(zidane), one.detect(zidane)
+    assert len(a) == len(b) == 2
+    for pa, pb in zip(a, b, strict=True):
+        assert np.abs(pa.keypoints[:, :2] - pb.keypoints[:, :2]).max() < 0.01
+    with pytest.raises(VisionError, match="threads"):
+        load_estimator(threads=0)
 
 
 def test_bus_people_and_a_wrist_at_640(bus) -> None:

@@ -43,9 +43,11 @@ def _graph(checkpoint: str, shape: tuple[int, int]) -> bytes:
 
 
 def load_estimator(model: str | Path | None = None, backend: str = "auto",
-                   imgsz: int = DEFAULT_IMGSZ, conf: float = 0.25) -> PoseEstimator:
+                   imgsz: int = DEFAULT_IMGSZ, conf: float = 0.25,
+                   threads: int | None = None) -> PoseEstimator:
     """A pose estimator for `model` (None: the shipped default; .onnx; .pt).
 
+    threads: intra-op threads of onnxruntime (None: every core the process may use).
     backend "auto": .onnx and the default through onnxruntime, .pt through ultralytics;
     "onnx": a .pt is converted here and run by onnxruntime; "ultralytics": needs torch.
     """
@@ -60,7 +62,8 @@ def load_estimator(model: str | Path | None = None, backend: str = "auto",
     if suffix == ".onnx":
         if backend == "ultralytics":
             raise VisionError("an .onnx model runs through onnxruntime: use backend onnx")
-        return YoloOnnxPose(path, imgsz=imgsz, conf=conf, name=f"onnx:{path.name}")
+        return YoloOnnxPose(path, imgsz=imgsz, conf=conf, threads=threads,
+                            name=f"onnx:{path.name}")
     if suffix != ".pt":
         raise VisionError(f"model {path} must be a .pt or .onnx file")
     if backend == "ultralytics" or (backend == "auto" and model is not None):
@@ -68,5 +71,5 @@ def load_estimator(model: str | Path | None = None, backend: str = "auto",
 
         return UltralyticsPose(path, imgsz=imgsz, conf=conf)
     ckpt = str(path.resolve())
-    return YoloOnnxPose(functools.partial(_graph, ckpt), imgsz=imgsz, conf=conf,
+    return YoloOnnxPose(functools.partial(_graph, ckpt), imgsz=imgsz, conf=conf, threads=threads,
                         name=f"{path.stem} (onnxruntime)")

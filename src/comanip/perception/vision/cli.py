@@ -18,7 +18,8 @@ SOURCES_HELP = "realsense (live D435), a recorded-sequence folder, a .bag file, 
 def _estimator(args: argparse.Namespace) -> Any:
     from comanip.perception.vision.backends import load_estimator
 
-    return load_estimator(args.model, backend=args.backend, imgsz=args.imgsz, conf=args.conf)
+    return load_estimator(args.model, backend=args.backend, imgsz=args.imgsz, conf=args.conf,
+                          threads=args.threads)
 
 
 def _detect(args: argparse.Namespace) -> int:
@@ -181,6 +182,9 @@ def _model_args(p: argparse.ArgumentParser) -> None:
                    help="auto: .pt through ultralytics, the rest through onnxruntime")
     p.add_argument("--imgsz", type=int, default=320, help="network input long side [px]")
     p.add_argument("--conf", type=float, default=0.25, help="person score threshold")
+    p.add_argument("--threads", type=int, default=None,
+                   help="onnxruntime threads (default: every core this process may use; "
+                        "give fewer where the 1 kHz loop shares the host)")
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -9,6 +9,7 @@ of the image passed in.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,14 @@ STRIDE = 32  # YOLO's largest feature stride: input sides are multiples of it
 PAD_VALUE = 114  # ultralytics' letterbox grey
 
 
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity, not the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # no affinity API (macOS, Windows)
+        return max(1, os.cpu_count() or 1)
 
 
 @dataclass(frozen=True)
@@ -115,18 +124,23 @@ class YoloOnnxPose:
 
     def __init__(self, model: str | Path | Callable[[tuple[int, int]], bytes],
                  imgsz: int = 320, conf: float = 0.25, iou: float = 0.7, max_det: int = 20,
-                 threads: int = 1, name: str = "yolo-onnx") -> None:
+                 threads: int | None = None, name: str = "yolo-onnx") -> None:
         """`model`: an .onnx file, or a function building the graph for an input (H, W).
 
         imgsz: long side of the network input [px] where the graph's shape is free.
-        threads: onnxruntime intra-op threads (1 keeps a core for the control loop).
+        threads: onnxruntime intra-op threads; None: every core this process may use
+        (`available_cores`). On a host shared with the 1 kHz loop, give fewer.
         """
         if not (isinstance(imgsz, int) and imgsz >= STRIDE and imgsz % STRIDE == 0):
             raise VisionError(f"`imgsz` must be a multiple of {STRIDE} >= {STRIDE}, got {imgsz}")
+        threads = available_cores() if threads is None else threads
+        if not (isinstance(threads, int) and threads >= 1):
+            raise VisionError(f"`threads` must be an integer >= 1, got {threads!r}")
         for key, value in (("conf", conf), ("iou", iou)):
             if not 0.0 <= value <= 1.0:
                 raise VisionError(f"`{key}` must be in [0, 1], got {value}")
         self.name, self.imgsz, self.conf, self.iou, self.max_det = name, imgsz, conf, iou, max_det
+        self.threads = threads
         self._ort = deps.onnxruntime()
         self._options = self._ort.SessionOptions()
         self._options.intra_op_num_threads = threads
