@@ -12,7 +12,9 @@ from typing import Any
 
 from comanip.errors import ComanipError
 
-SOURCES_HELP = "realsense (live D435), a recorded-sequence folder, a .bag file, or sim"
+SOURCES_HELP = ("realsense (live D435), a recorded-sequence folder, a RealSense recording "
+                "(.db3, or a legacy .bag), or sim")
+REALSENSE_RECORDINGS = (".db3", ".bag")  # librealsense picks its reader by the extension
 
 
 def _estimator(args: argparse.Namespace) -> Any:
@@ -66,7 +68,7 @@ def _open_source(args: argparse.Namespace) -> tuple[Any, Any, Any, float]:
     if calibration is None:
         raise ComanipError("--calibration FILE is needed for a real camera (write one with "
                            "`comanip vision calibrate`)")
-    if args.source == "realsense" or args.source.endswith(".bag"):
+    if args.source == "realsense" or args.source.lower().endswith(REALSENSE_RECORDINGS):
         from comanip.perception.vision.realsense import RealSenseCamera
 
         bag = None if args.source == "realsense" else args.source

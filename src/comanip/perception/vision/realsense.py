@@ -1,9 +1,14 @@
-"""Intel RealSense D435 through pyrealsense2: live, or a .bag recording played back.
+"""Intel RealSense D435 through pyrealsense2: live, or a recording played back.
+
+A recording is a librealsense file: `.db3` (ROS2 rosbag, what pyrealsense2 >= 2.59's
+recorder writes) or a legacy ROS1 `.bag` (older SDKs and the RealSense Viewer; 2.59 still
+plays it, though it calls the format deprecated). librealsense picks the reader by the
+file's extension.
 
 Colour and depth are streamed together, depth aligned to colour by librealsense's
 `align`, and the intrinsics and distortion are the colour stream's, read from the device
-(or the .bag). Frames are stamped in the node's clock: the device's global timestamps are
-host time already (epoch seconds); others are stamped on arrival.
+(or the recording). Frames are stamped in the node's clock: the device's global timestamps
+are host time already (epoch seconds); others are stamped on arrival.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ def connected_serials() -> list[str]:
 
 
 class RealSenseCamera:
-    """A D435 (or a .bag of one): colour + depth aligned to colour, at `fps`."""
+    """A D435 (or a recording of one): colour + depth aligned to colour, at `fps`."""
 
     def __init__(self, width: int = 640, height: int = 480, fps: int = 30,
                  bag: str | Path | None = None, serial: str | None = None,
@@ -53,7 +58,7 @@ class RealSenseCamera:
         config = rs.config()
         if bag is not None:
             if not Path(bag).is_file():
-                raise VisionError(f".bag file {bag} does not exist")
+                raise VisionError(f"recording {bag} does not exist")
             config.enable_device_from_file(str(bag), repeat_playback=False)
         else:
             serials = connected_serials()
@@ -67,30 +72,49 @@ class RealSenseCamera:
             config.enable_stream(rs.stream.color, width, height, rs.format.rgb8, fps)
             config.enable_stream(rs.stream.depth, width, height, rs.format.z16, fps)
         self._pipeline = rs.pipeline()
-        profile = self._pipeline.start(config)
-        device = profile.get_device()
-        if bag is not None:
-            # Play every recorded frame, as fast as it is read, not at the recording's pace.
-            device.as_playback().set_real_time(False)
-        self._depth_unit = float(device.first_depth_sensor().get_depth_scale())
+        try:  # librealsense reports a bad file or a busy device as a RuntimeError
+            if bag is not None:
+                # Play every recorded frame, as fast as it is read, not at the recording's
+                # pace, and from the first: set up the device before start() and keep it
+                # paused until the pipeline is started (set up after start(), playback has
+                # begun in real time and the first frames are often lost).
+                resolved = config.resolve(rs.pipeline_wrapper(self._pipeline))
+                playback = resolved.get_device().as_playback()
+                playback.set_real_time(False)
+                playback.pause()
+            profile = self._pipeline.start(config)
+        except RuntimeError as exc:
+            what = f"cannot play {bag}" if bag is not None else "cannot start the RealSense"
+            raise VisionError(f"{what}: {exc}") from exc
+        try:
+            device = profile.get_device()
+            if bag is not None:
+                device.as_playback().resume()
+            self._depth_unit = float(device.first_depth_sensor().get_depth_scale())
+            color = profile.get_stream(rs.stream.color).as_video_stream_profile()
+            profile.get_stream(rs.stream.depth)
+        except RuntimeError as exc:
+            self._pipeline.stop()
+            raise VisionError(f"{bag if bag is not None else 'the RealSense'} needs a colour "
+                              f"and a depth stream: {exc}") from exc
         self._align = rs.align(rs.stream.color)
-        color = profile.get_stream(rs.stream.color).as_video_stream_profile()
         self.intrinsics = intrinsics_from_rs(color.get_intrinsics())
         self.fps = float(color.fps())
         self._is_bag = bag is not None
 
     def read(self) -> RGBDFrame | None:
-        """The next aligned frame; None at the end of a .bag."""
-        ok, frames = self._pipeline.try_wait_for_frames(self._timeout_ms)
-        if not ok:
-            if self._is_bag:
-                return None
-            raise VisionError(f"the RealSense sent no frame within {self._timeout_ms} ms")
-        arrival = self._clock()
-        frames = self._align.process(frames)
-        color, depth = frames.get_color_frame(), frames.get_depth_frame()
-        if not color or not depth:
-            return self.read()
+        """The next aligned frame; None at the end of a recording (no frame within timeout_s)."""
+        while True:  # skip the sets that lack colour or depth
+            ok, frames = self._pipeline.try_wait_for_frames(self._timeout_ms)
+            if not ok:
+                if self._is_bag:
+                    return None
+                raise VisionError(f"the RealSense sent no frame within {self._timeout_ms} ms")
+            arrival = self._clock()
+            frames = self._align.process(frames)
+            color, depth = frames.get_color_frame(), frames.get_depth_frame()
+            if color and depth:
+                break
         domain = color.get_frame_timestamp_domain()
         host_time = domain in (self._rs.timestamp_domain.global_time,
                                self._rs.timestamp_domain.system_time)
@@ -100,7 +124,7 @@ class RealSenseCamera:
             rgb = rgb[:, :, ::-1]
         depth_m = np.asanyarray(depth.get_data()).astype(np.float32) * np.float32(
             self._depth_unit)
-        # A .bag's stamps are the recording's: its transport time is unknown (0).
+        # A recording's stamps are its own: its transport time is unknown (0).
         transport = 0.0 if self._is_bag else max(self._clock() - stamp, 0.0)
         return RGBDFrame(stamp, np.ascontiguousarray(rgb), depth_m, self.intrinsics,
                          transport_s=transport)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,10 @@ class UltralyticsPose:
         if not path.is_file():
             # ultralytics would download a missing "yolo11n-pose.pt" by name: refuse instead.
             raise VisionError(f"weights file {path} does not exist")
+        # Without YOLO_OFFLINE, importing ultralytics resolves two DNS names to decide whether it
+        # is online, and when it is, each predict() queues an anonymous analytics event (its
+        # default `sync` setting). Only the first import reads this; a user's own value stands.
+        os.environ.setdefault("YOLO_OFFLINE", "1")
         try:
             from ultralytics import YOLO
         except ImportError as exc:
