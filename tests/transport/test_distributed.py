@@ -221,3 +221,41 @@ def test_spoken_commands_reach_the_robot_over_zenoh(tmp_path: Path, port: int) -
     assert 0.2 <= replies[0]["t"] - speech_end <= 0.6  # heard after the endpointer's window
     moved = out[-1]["summary"]["final_tcp"]["position"][0] - HOME_X
     assert abs(moved + 0.1) < 0.01
+
+
+def test_the_camera_of_the_perception_process_steers_the_robot(tmp_path: Path,
+                                                                port: int) -> None:
+    """The perception process films the simulated operator (the MuJoCo D435 on the
+    simulated clock), tracks the right wrist and publishes it; the coordinator follows it
+    at the ply's offset, so the robot ends where the last published wrist says."""
+    from comanip.coordinator.config import NodeConfig
+
+    script = tmp_path / "script.txt"
+    script.write_text("0.2 activate compliance controller\n0.5 follow my hand\n"
+                      "3.5 stop following\n")
+    control = Node("control", port)
+    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
+    perception = Node("perception", port, "--script", str(script), "--camera", "sim",
+                      "--camera-seconds", "3.5")
+    try:
+        out = coordinator.finish(timeout_s=180)
+        control.finish()
+        seen = perception.finish()
+    finally:
+        for node in (control, coordinator, perception):
+            if node.proc.poll() is None:
+                node.proc.kill()
+    assert coordinator.proc.returncode == 0, coordinator.stderr()
+    sight = next(line["sight"] for line in seen if "sight" in line)
+    assert sight["frames"] == 106  # 30 Hz over 0-3.5 s
+    assert sight["wrist_poses"] >= 80  # lost or weak ones are published too, marked
+    texts = [r["text"] for r in out[-1]["summary"]["replies"]]
+    assert "following your hand" in texts and "stopping wrist following" in texts
+    # Followed to the end: from home, 0.8 m away, the TCP came to the last wrist pose
+    # minus the ply's offset, up to the follower's lag behind a hand moving at 0.3 m/s.
+    offset = NodeConfig().wrist_offset_m
+    wrist = sight["last"]["position_m"]
+    tcp = out[-1]["summary"]["final_tcp"]["position"]
+    gap = [w - o - p for w, o, p in zip(wrist, offset, tcp, strict=True)]
+    assert sum(g * g for g in gap) ** 0.5 < 0.06, gap
+    assert ((tcp[0] - HOME_X) ** 2 + tcp[1] ** 2) ** 0.5 > 0.5

@@ -49,6 +49,23 @@ def _speech(args: argparse.Namespace) -> dict[str, Any] | None:
             "mic": MicrophoneSource(args.device) if args.mic else None}
 
 
+def _sight(args: argparse.Namespace) -> Any:
+    """The perception node's camera (--camera), as a factory of a Sight, or None."""
+    if args.camera is None:
+        return None
+    if (args.camera == "sim") != (args.clock == "sim"):
+        raise ComanipError("--camera sim runs on the simulated clock, a real camera or a "
+                           "recording on the wall clock (--clock wall)")
+    from comanip.nodes.sight import Sight
+    from comanip.perception.vision.cli import wrist_pipeline
+
+    pipeline = wrist_pipeline(argparse.Namespace(
+        source=args.camera, calibration=args.calibration, seconds=args.camera_seconds,
+        wrist=args.wrist, model=args.pose_model, backend="auto", imgsz=args.pose_imgsz,
+        conf=0.25, threads=args.pose_threads))
+    return lambda publish: Sight(pipeline, publish)
+
+
 def _node(args: argparse.Namespace) -> int:
     from comanip.transport.zenoh_bus import ZenohBus
 
@@ -63,6 +80,7 @@ def _node(args: argparse.Namespace) -> int:
         config = _transport(args)
         backend = _backend(args) if args.role == "control" else None
         speech = _speech(args) if args.role == "perception" else None
+        sight = _sight(args) if args.role == "perception" else None
         bus = ZenohBus(config, args.role)
     except (ComanipError, OSError) as exc:
         print(f"comanip node {args.role}: {exc}", file=sys.stderr)
@@ -86,7 +104,7 @@ def _node(args: argparse.Namespace) -> int:
                                     args.sync_timeout, ros2, args.record)
         from comanip.nodes import perception
 
-        return perception.main(bus, script, args.clock, args.stdin, speech)
+        return perception.main(bus, script, args.clock, args.stdin, speech, sight)
     finally:
         bus.close()
 
@@ -166,4 +184,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     pe.add_argument("--wake-word", action="store_true",
                     help="commands must start with 'robot' ('stop' never needs it)")
     add_backend_args(pe)
+    eye = p.add_argument_group("perception: the wrist camera")
+    eye.add_argument("--camera", metavar="SOURCE", default=None,
+                     help="publish the tracked wrist: sim (the MuJoCo D435, simulated clock), "
+                          "realsense, a recorded-sequence folder or a .db3/.bag (wall clock)")
+    eye.add_argument("--calibration", type=Path, default=None,
+                     help="camera -> base calibration JSON (comanip vision calibrate)")
+    eye.add_argument("--camera-seconds", type=float, default=None, metavar="S",
+                     help="--camera sim: how long the simulated operator moves (default 10)")
+    eye.add_argument("--wrist", choices=("right_wrist", "left_wrist"), default="right_wrist")
+    eye.add_argument("--pose-model", type=Path, default=None, metavar="FILE",
+                     help="YOLO-pose weights (.pt, .onnx); default: the shipped yolo11n-pose")
+    eye.add_argument("--pose-imgsz", type=int, default=320, metavar="PX")
+    eye.add_argument("--pose-threads", type=int, default=None, metavar="N",
+                     help="onnxruntime threads (default: every core this process may use)")
     p.set_defaults(func=_node)

@@ -19,7 +19,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from comanip.control.loop import ControlLoop
@@ -77,6 +77,7 @@ class InputRelease:
         self.node: ControllerNode | None = None
         self._due: list[_Due] = []
         self._count = itertools.count()
+        self._now = 0.0  # the time of the latest release
 
     def add(self, t: float, deliver: Callable[[], None]) -> None:
         """Deliver at the first tick at or after t (stable for equal times)."""
@@ -87,8 +88,14 @@ class InputRelease:
         self.add(request.stamp, lambda: submit_request(self._the_node, request))
 
     def wrist_pose(self, pose: WristPose) -> None:
-        """Queue a wrist detection."""
-        self.add(pose.stamp + pose.latency_s, lambda: self._the_node.on_wrist_pose(pose))
+        """Queue a wrist detection. On the wall clock its stamp is the publisher's clock:
+        it is restamped on release as captured its latency before this node's time (the
+        hop itself takes a fraction of a millisecond, benchmarks/transport.py)."""
+        if self.by_time:
+            self.add(pose.stamp + pose.latency_s, lambda: self._the_node.on_wrist_pose(pose))
+            return
+        self.add(0.0, lambda: self._the_node.on_wrist_pose(
+            replace(pose, stamp=self._now - pose.latency_s)))
 
     @property
     def _the_node(self) -> ControllerNode:
@@ -102,6 +109,7 @@ class InputRelease:
 
     def release(self, t: float) -> None:
         """Deliver what is due by time t (between ticks, as typed input is)."""
+        self._now = t
         while self._due and self._due[0].t <= t + 1e-9:
             self._due.pop(0).deliver()
 

@@ -7,8 +7,10 @@ acknowledges; on the wall clock it publishes each line at its time from the star
 clock) goes through the recogniser and the command gate (comanip.perception.speech) and is
 published as parsed commands from the voice; on the simulated clock a recording plays out
 tick by tick, each command stamped when its recognition exists. Replies (and the gate's
-questions) are printed as a TTS node would say them. A coordinator that goes away is
-announced; on the simulated clock the node then exits.
+questions) are printed as a TTS node would say them. A camera (`--camera`, see
+`comanip.nodes.sight`) publishes the tracked wrist on perception/wrist_pose: the simulated
+D435 frame by frame on the simulated clock, any camera on the wall clock. A coordinator
+that goes away is announced; on the simulated clock the node then exits.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from comanip.transport.zenoh_bus import Peers, ZenohBus
 
 if TYPE_CHECKING:
     from comanip.coordinator.commands import Command
+    from comanip.core.messages import WristPose
+    from comanip.nodes.sight import Sight
     from comanip.perception.speech.hearing import Hearing, Recording
 
 
@@ -40,6 +44,7 @@ class PerceptionNode:
         self.pending = sorted(script, key=lambda e: e[0])
         self.say = say or (lambda text: print(text, flush=True))
         self.recording = recording  # speech played on the simulated clock
+        self.sight: Sight | None = None  # a camera tracking the wrist
         self.shutdown: str | None = None
         self.coordinator_lost = False
         self.sent = 0  # commands published (the clock ack says how many)
@@ -58,6 +63,11 @@ class PerceptionNode:
         self.bus.publish(topics.COMMANDS, request)
         self.sent += 1
 
+    def seen(self, pose: WristPose) -> None:
+        """Publish a tracked wrist pose."""
+        self.bus.publish(topics.WRIST_POSE, pose)
+        self.sent += 1
+
     def spoken(self, t: float, command: Command) -> None:
         """Publish a command the gate let through, as said at t [s]."""
         self._publish(CommandRequest(t, command=json.dumps(command.to_json()), source="voice"))
@@ -68,8 +78,11 @@ class PerceptionNode:
         end = tick.t + tick.period
         if self.recording is not None:
             self.recording.advance(end)
+        if self.sight is not None:
+            self.sight.advance(end)
         self._publish_until(end)
-        done = not self.pending and (self.recording is None or self.recording.done)
+        done = (not self.pending and (self.recording is None or self.recording.done)
+                and (self.sight is None or self.sight.done))
         self.bus.publish(topics.CLOCK_ACK, ClockAck(tick.t, self.name, done=done, sent=self.sent))
 
     def _on_reply(self, reply: Reply) -> None:
@@ -91,8 +104,12 @@ class PerceptionNode:
             while "coordinator" not in self.peers.alive and self.shutdown is None:
                 self.bus.spin(0.1)
         start = time.monotonic()
+        if self.clock == "wall" and self.sight is not None:
+            self.sight.watch(lambda: time.monotonic() - start)
         while self.shutdown is None:
             self.bus.spin(0.02)
+            if self.clock == "wall" and self.sight is not None:
+                self.sight.drain()
             if self.coordinator_lost and self.clock == "sim":
                 return 3
             if self.clock == "wall":
@@ -122,10 +139,13 @@ def stdin_lines() -> queue.Queue[str | None]:
 
 
 def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool,
-         speech: dict[str, Any] | None = None) -> int:
+         speech: dict[str, Any] | None = None, sight: Any = None) -> int:
     """Run the perception node. speech: {"pipeline": SpeechPipeline, "gate": GateConfig,
-    "audio": samples to play, or "mic": a MicrophoneSource (wall clock)}."""
+    "audio": samples to play, or "mic": a MicrophoneSource (wall clock)}. sight: a
+    function of the node's publish callback returning a `Sight` (a camera)."""
     node = PerceptionNode(bus, script, clock)
+    if sight is not None:
+        node.sight = sight(node.seen)
     hearing, heard = None, None
     if speech:
         from comanip.perception.speech.audio import ArraySource
@@ -138,4 +158,9 @@ def main(bus: ZenohBus, script: list[tuple[float, str]], clock: str, typed: bool
         else:
             source = speech.get("mic") or ArraySource(speech["audio"], realtime=True)
             heard = hearing.listen(source.blocks())
-    return node.run(stdin_lines() if typed else None, heard, hearing)
+    try:
+        return node.run(stdin_lines() if typed else None, heard, hearing)
+    finally:
+        if node.sight is not None:
+            node.sight.close()
+            print(json.dumps({"sight": node.sight.summary()}), flush=True)

@@ -339,6 +339,11 @@ class SimCameraScene:
         d.ctrl[self._act] = _KP * (self._q0 - d.qpos[self._qadr]) - _KD * d.qvel[self._vadr]
         mujoco.mj_step2(m, d)
 
+    @property
+    def next_capture_s(self) -> float:
+        """Simulated time [s] of the next frame `read` returns."""
+        return self._next
+
     def read(self) -> RGBDFrame | None:
         """Step to the next camera tick and capture; None after `duration_s`."""
         d = self.cell.data

@@ -78,14 +78,20 @@ def _open_source(args: argparse.Namespace) -> tuple[Any, Any, Any, float]:
     return RecordedSequence(args.source), _estimator(args), calibration, 0.025
 
 
-def _track(args: argparse.Namespace) -> int:
+def wrist_pipeline(args: argparse.Namespace) -> Any:
+    """The WristPipeline of `args` (source, calibration, seconds, wrist and the model's)."""
     from comanip.perception.vision.pipeline import WristPipeline
     from comanip.perception.vision.tracker import TrackerConfig, WristTracker
 
     camera, estimator, calibration, joint = _open_source(args)
     tracker = WristTracker(calibration, TrackerConfig(wrist=args.wrist,
                                                       surface_to_joint_m=joint))
-    pipeline = WristPipeline(camera, estimator, tracker, time.perf_counter)
+    return WristPipeline(camera, estimator, tracker, time.perf_counter)
+
+
+def _track(args: argparse.Namespace) -> int:
+    pipeline = wrist_pipeline(args)
+    camera, tracker = pipeline.camera, pipeline.tracker
     wall0 = time.perf_counter()
     frames, latencies = 0, []
     try:
