@@ -322,9 +322,12 @@ class Operator:
         return self.ply_length_m + self.cfg.pull_force_n / self.arm_stiffness
 
     def take_up(self, state: RobotState) -> None:
-        """Before the trial: hold the far corners with the carrying slack."""
+        """Before the trial: take the far corners where the flat sheet lies. The carrying
+        slack comes with the first movement of the hands (at an arm's speed): given here at
+        once, it would push the flat sheet in its plane against the gripper."""
         self.edge_yaw(state)
-        self.set_hands(*self.hands_for(state.tcp_position, self.carry_reach(), 0.0))
+        self._hands = self.cell.hand_positions()
+        self.cell.set_hand_positions(self._hands[0], self._hands[1])
 
     # --- planning the ply's path -----------------------------------------------------------
     def edge_waypoints(self, start: Array) -> list[Array]:

@@ -145,6 +145,10 @@ class YoloOnnxPose:
         self._options = self._ort.SessionOptions()
         self._options.intra_op_num_threads = threads
         self._options.inter_op_num_threads = 1
+        # Idle worker threads sleep instead of spinning: with another process on a core (the
+        # 1 kHz loop, a simulation) spinning workers made two threads slower than one
+        # (measured 85 ms against 59 ms a frame at 320 px; 49 ms without spinning).
+        self._options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self._build: Callable[[tuple[int, int]], bytes] | None = None
         self._sessions: dict[tuple[int, int], Any] = {}
         self._fixed: tuple[int, int] | None = None
