@@ -178,20 +178,6 @@ def test_linear_move_in_position_mode_ends_within_2_mm() -> None:
     assert 0.5 < result.duration_s < 2.0  # 0.122 m at 0.2 m/s plus ramps and settling
 
 
-def test_a_move_held_short_ends_once_at_rest_near_the_goal() -> None:
-    # A steady 12 N pull against the move holds the joint PD about 4 mm short: at rest
-    # inside the 1 cm band, the move is done 0.5 s later instead of at its 15 s timeout.
-    robot = SimRobot(build_robot_world())
-    loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))
-    start = loop.state.tcp_position.copy()
-    robot.push([-12.0, 0.0, 0.0])
-    result = loop.move_linear(start + [0.1, 0.0, 0.0], speed=0.2)
-    short = float(np.linalg.norm(start + [0.1, 0.0, 0.0] - loop.state.tcp_position))
-    assert result.status is MotionStatus.FINISHED and "came to rest" in result.message
-    assert 0.002 < short < 0.01
-    assert 1.0 < result.duration_s < 2.0
-
-
 def test_move_to_pose_goes_through_ik() -> None:
     robot = SimRobot(build_robot_world())
     loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))

@@ -224,20 +224,12 @@ class LinearMotion(Motion):
         limits: PathLimits = PathLimits(),
         position_tolerance_m: float = 2e-3,
         timeout_s: float = 15.0,
-        stall_tolerance_m: float = 0.01,
-        stall_s: float = 0.5,
     ) -> None:
-        """A move is done at the goal (position_tolerance_m, and at rest), or once the arm
-        has rested for stall_s within stall_tolerance_m of it: the joints' dry friction and
-        the ply's pull hold an impedance-tracked arm a few millimetres short, and waiting
-        out the timeout for them (15 s a step) is not what the robot's user waits for."""
         super().__init__(timeout_s)
         self.goal_position = np.array(goal_position, dtype=np.float64)
         self.goal_quat = None if goal_quat_xyzw is None else np.array(goal_quat_xyzw, float)
         self.limits = limits
         self.position_tolerance_m = position_tolerance_m
-        self.stall_tolerance_m, self.stall_s = stall_tolerance_m, stall_s
-        self._still_since: float | None = None
         self.setpoint = CartesianSetpoint()
         self.path: LinearPath | None = None
         self._stop: PathStop | None = None
@@ -274,20 +266,12 @@ class LinearMotion(Motion):
         if not _quat_usable(quat):
             quat_angle_between(path.goal_quat, quat)  # raises, naming the bad quaternion
         # Speed and angle only when they decide something (same numbers when they do).
-        at_rest = (
-            error < self.stall_tolerance_m
+        if (
+            error < self.position_tolerance_m
             and float(np.linalg.norm(state.jacobian[:3] @ state.dq)) < 0.005
             and quat_angle_between(path.goal_quat, quat) < 0.02
-        )
-        if not at_rest:
-            self._still_since = None
-        elif error < self.position_tolerance_m:
+        ):
             return self._end(MotionStatus.FINISHED, f"reached the goal ({error * 1000:.1f} mm)")
-        elif self._still_since is None:
-            self._still_since = t
-        elif t - self._still_since >= self.stall_s:
-            return self._end(MotionStatus.FINISHED,
-                             f"came to rest {error * 1000:.1f} mm from the goal")
         if local > self.timeout_s:
             return self._end(
                 MotionStatus.TIMEOUT,

@@ -3,9 +3,9 @@
 World frame = robot base frame `fr3_link0`; the table top is z = 0. The ply is a flex sheet
 (continuum elasticity, `integrator="discrete"`) lying flat in the pick area, its short edge
 held at the middle by the gripper (connect equalities to `fr3_hand`) and its far corners by
-the operator's two hands (bodies on arm springs whose reference is where the person aims,
-marked by mocap bodies). Collisions are pruned to ply-vs-environment: the ply does not
-collide with itself or the robot, the environment does not collide with the robot.
+the operator's two hands (mocap bodies where the person aims; the hands hang on arm
+springs). Collisions are pruned to ply-vs-environment: the ply does not collide with itself
+or the robot, the environment does not collide with the robot.
 """
 
 from __future__ import annotations
@@ -39,8 +39,7 @@ START_KEY = "close_to_pick"
 PLY = "ply"
 LEFT_HAND = "operator_left_hand"
 RIGHT_HAND = "operator_right_hand"
-MAX_AIM_SPEED = 3.0  # [m/s] fastest aim motion whose damping is fed forward (a quick reach)
-HAND_GRIP_SUFFIX = "_grip"  # the hand body on its arm springs below each aim (mocap)
+HAND_GRIP_SUFFIX = "_grip"  # the hand body under each aimed (mocap) hand
 PICK_SITE = "pick_point"
 VIA_SITE = "via_point"
 PLACEMENT_SITE = "placement_point"
@@ -566,16 +565,13 @@ def _add_holds(spec: mujoco.MjSpec, cfg: WorkcellConfig, grip: Array,
                  solimp)
     for name, v, sy in ((LEFT_HAND, idx.far_left, -1.0), (RIGHT_HAND, idx.far_right, 1.0)):
         pos = grip + np.array([p.length, sy * p.width / 2, 0.0])
-        # The mocap body marks where the person aims the hand. The hand itself moves on
-        # three spring-damper slides (the arm) whose spring reference is that aim, so it is
-        # a body with dynamics, never moved by a jump of the aim: a pull on the ply moves it
-        # as it would a person's hand, and the hands act the same whether the aim is updated
-        # every 1 or 2 ms. gravcomp: the person carries their own arm.
+        # The mocap body is where the person aims the hand; the hand itself hangs from it on
+        # three spring-damper slides (the arm), so a pull on the ply moves it as it would a
+        # person's hand. gravcomp: the person carries their own arm.
         aim = spec.worldbody.add_body(name=name, pos=list(pos), mocap=True)
         aim.add_geom(type=_GEOM.mjGEOM_SPHERE, size=[0.015, 0, 0], contype=0, conaffinity=0,
                      rgba=[0.9, 0.7, 0.6, 0.3], group=1)
-        body = spec.worldbody.add_body(name=f"{name}{HAND_GRIP_SUFFIX}", pos=list(pos),
-                                       gravcomp=1.0)
+        body = aim.add_body(name=f"{name}{HAND_GRIP_SUFFIX}", gravcomp=1.0)
         for axis, direction in zip("xyz", np.eye(3), strict=True):
             body.add_joint(name=f"{name}_{axis}", type=mujoco.mjtJoint.mjJNT_SLIDE,
                            axis=list(direction), stiffness=cfg.hands.stiffness,
@@ -706,16 +702,6 @@ class Workcell:
                                    for n in (LEFT_HAND, RIGHT_HAND)])
         self.grip_body_ids = np.array([model.body(n + HAND_GRIP_SUFFIX).id
                                        for n in (LEFT_HAND, RIGHT_HAND)])
-        # Each hand's x, y, z slides: their spring reference follows the aim (qpos_spring,
-        # relative to the hand's rest position) and their damping acts relative to the aim's
-        # motion (the aim's velocity times the damping, as an applied force).
-        hand_jnt = model.body_jntadr[self.grip_body_ids]
-        self._hand_qpos = model.jnt_qposadr[hand_jnt][:, None] + np.arange(3)
-        self._hand_dof = model.jnt_dofadr[hand_jnt][:, None] + np.arange(3)
-        self._hand_rest = model.body_pos[self.grip_body_ids].copy()
-        self._hand_damping = float(cfg.hands.damping)
-        self._aim = self._hand_rest.copy()
-        self._aim_t: float | None = None
         names = [MOLD_GEOM, TABLE_GEOM]
         self.mold_geom, self.table_geom = (model.geom(n).id for n in names)
         obstacle = (OBSTACLE_BAR_GEOM, *OBSTACLE_BLOCK_GEOMS) if cfg.has_obstacle else ()
@@ -732,9 +718,6 @@ class Workcell:
     def reset(self) -> None:
         """Reset to the start keyframe (arm at CLOSE_TO_PICK, ply flat and held) and forward."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(START_KEY).id)
-        self.model.qpos_spring[self._hand_qpos] = 0.0
-        self.data.qfrc_applied[self._hand_dof] = 0.0
-        self._aim, self._aim_t = self._hand_rest.copy(), None
         mujoco.mj_forward(self.model, self.data)
 
     def ply_vertices(self) -> Array:
@@ -794,17 +777,8 @@ class Workcell:
     def set_hand_positions(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None:
         """Aim the operator's hands (mocap) at base-frame positions [m]; the hands follow
         through the arm springs."""
-        aim = np.array([left, right], dtype=np.float64)
-        d = self.data
-        d.mocap_pos[self.mocap_ids] = aim
-        self.model.qpos_spring[self._hand_qpos] = aim - self._hand_rest
-        if self._aim_t is not None and d.time > self._aim_t:
-            velocity = (aim - self._aim) / (d.time - self._aim_t)
-            # A jump of the aim (a test, a reset) is no arm motion: cap it at a fast reach.
-            speed = np.linalg.norm(velocity, axis=1, keepdims=True)
-            velocity *= np.minimum(1.0, MAX_AIM_SPEED / np.maximum(speed, 1e-12))
-            d.qfrc_applied[self._hand_dof] = self._hand_damping * velocity
-        self._aim, self._aim_t = aim, d.time
+        self.data.mocap_pos[self.mocap_ids[0]] = left
+        self.data.mocap_pos[self.mocap_ids[1]] = right
 
     def hand_grip_positions(self) -> Array:
         """Where the (left, right) hands holding the corners actually are (2, 3) [m]."""
