@@ -322,12 +322,14 @@ class Operator:
         return self.ply_length_m + self.cfg.pull_force_n / self.arm_stiffness
 
     def take_up(self, state: RobotState) -> None:
-        """Before the trial: take the far corners where the flat sheet lies. The carrying
-        slack comes with the first movement of the hands (at an arm's speed): given here at
-        once, it would push the flat sheet in its plane against the gripper."""
+        """Before the trial: start towards holding the far corners with the carrying slack.
+        One aim step of an arm's speed, so the hands come 1 mm closer (2 mm with the 2 ms
+        co-simulated ply): the flat sheet is very stiff in its plane, and that millimetre
+        decides how hard it pulls later (taken at 0 mm, a predefined trial with the obstacle
+        took 16.0 s instead of 12.1 s); the rest of the slack comes with the first
+        movement of the hands."""
         self.edge_yaw(state)
-        self._hands = self.cell.hand_positions()
-        self.cell.set_hand_positions(self._hands[0], self._hands[1])
+        self.set_hands(*self.hands_for(state.tcp_position, self.carry_reach(), 0.0))
 
     # --- planning the ply's path -----------------------------------------------------------
     def edge_waypoints(self, start: Array) -> list[Array]:
