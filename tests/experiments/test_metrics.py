@@ -51,7 +51,7 @@ def record(tcp: np.ndarray | None = None, **kw: object) -> TrialRecord:
 
 def test_straight_line_noise_free() -> None:
     tcp = line()
-    assert first_motion_time(T, tcp) == pytest.approx(1.10, abs=0.011)
+    assert first_motion_time(T, tcp) == pytest.approx(1.05, abs=0.011)
     # Arrives at 11.0 s; the 0.2 s speed window delays "stopped" by < 0.1 s.
     assert settle_time(T, tcp, GOAL) == pytest.approx(11.0, abs=0.1)
     assert path_length(tcp, T, 1.0, 11.0) == pytest.approx(1.0, abs=1e-12)
@@ -83,27 +83,8 @@ def test_straight_line_with_noise() -> None:
 
 def test_motion_start_from_tcp_when_runner_gives_none() -> None:
     m = compute_trial_metrics(record(line(), t_motion_start=None))
-    assert m.t_start_s == pytest.approx(1.10, abs=0.011)
-    assert m.time_s == pytest.approx(10.0 - 0.10, abs=0.1)
-
-
-def test_settling_after_a_controller_switch_is_not_the_first_motion() -> None:
-    # 6 mm of settling at 2-3 s (a compliant controller taking the sheet's pull), then the
-    # transport from 5 s at 0.1 m/s: the motion starts 0.1 s into the transport.
-    settle = np.clip((T - 2.0) * 0.006, 0.0, 0.006)
-    x = settle + np.clip((T - 5.0) * 0.1, 0.0, 1.0 - 0.006)
-    tcp = START + np.outer(x, [1.0, 0.0, 0.0])
-    assert first_motion_time(T, tcp) == pytest.approx(5.04, abs=0.011)
-
-
-def test_first_motion_counts_from_where_the_first_command_found_the_robot() -> None:
-    # Pushed 1.3 cm while the person arranges the sheet (0.5-0.7 s), the first command at
-    # 2 s, the transport from 5 s: the motion starts 0.1 s into the transport.
-    x = np.clip((T - 0.5) * 0.065, 0.0, 0.013) + np.clip((T - 5.0) * 0.1, 0.0, 0.9)
-    tcp = START + np.outer(x, [1.0, 0.0, 0.0])
-    assert first_motion_time(T, tcp) == pytest.approx(0.66, abs=0.011)
-    assert first_motion_time(T, tcp, t_from=2.0) == pytest.approx(5.10, abs=0.011)
-    assert first_motion_time(T, tcp, t_from=100.0) is None
+    assert m.t_start_s == pytest.approx(1.05, abs=0.011)
+    assert m.time_s == pytest.approx(10.0 - 0.05, abs=0.1)
 
 
 def test_never_settles() -> None:

@@ -83,25 +83,12 @@ def _window(t: Array, t0: float, t1: float) -> Array:
     return np.concatenate(([a], t[(t > a) & (t < b)], [b]))
 
 
-# The robot "moves" once its TCP is 1 cm from where it stood when the person's first
-# command took effect. Before that the person arranges the sheet (the simulated flat sheet,
-# which cannot buckle, then pushes the gripper up to 1.3 cm), and switching to a compliant
-# controller lets the arm settle 5-6 mm under the sheet's pull before anyone pulls it:
-# neither is the robot's motion, and both differ between one world and co-simulation.
-MOTION_START_M = 0.01
-
-
-def first_motion_time(t: ArrayLike, tcp: ArrayLike, threshold_m: float = MOTION_START_M,
-                      t_from: float | None = None) -> float | None:
-    """First time [s] the TCP is more than `threshold_m` [m] from where it was at `t_from`
-    (default: the first sample), or None."""
+def first_motion_time(t: ArrayLike, tcp: ArrayLike, threshold_m: float = 0.005) -> float | None:
+    """First time [s] the TCP is more than `threshold_m` [m] from its start, or None."""
     tt = _times(t)
     p = _points(tcp, tt.shape[0])
-    i0 = 0 if t_from is None else int(np.searchsorted(tt, t_from - 1e-9))
-    if i0 >= tt.shape[0]:
-        return None
-    moved = np.linalg.norm(p[i0:] - p[i0], axis=1) > threshold_m
-    return float(tt[i0 + np.argmax(moved)]) if moved.any() else None
+    moved = np.linalg.norm(p - p[0], axis=1) > threshold_m
+    return float(tt[np.argmax(moved)]) if moved.any() else None
 
 
 def tcp_speed(t: ArrayLike, tcp: ArrayLike, window_s: float = SPEED_WINDOW_S) -> Array:

@@ -322,12 +322,7 @@ class Operator:
         return self.ply_length_m + self.cfg.pull_force_n / self.arm_stiffness
 
     def take_up(self, state: RobotState) -> None:
-        """Before the trial: start towards holding the far corners with the carrying slack.
-        One aim step of an arm's speed, so the hands come 1 mm closer (2 mm with the 2 ms
-        co-simulated ply): the flat sheet is very stiff in its plane, and that millimetre
-        decides how hard it pulls later (taken at 0 mm, a predefined trial with the obstacle
-        took 16.0 s instead of 12.1 s); the rest of the slack comes with the first
-        movement of the hands."""
+        """Before the trial: hold the far corners with the carrying slack."""
         self.edge_yaw(state)
         self.set_hands(*self.hands_for(state.tcp_position, self.carry_reach(), 0.0))
 

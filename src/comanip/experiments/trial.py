@@ -20,7 +20,6 @@ from comanip.control.loop import ControlLoop
 from comanip.control.manager import ControllerManager
 from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.node import ControllerNode
-from comanip.core.messages import ReplyKind
 from comanip.errors import ComanipError
 from comanip.experiments.faults import (
     FaultHarness,
@@ -36,7 +35,6 @@ from comanip.experiments.metrics import (
     SPEED_WINDOW_S,
     TrialMetrics,
     compute_trial_metrics,
-    first_motion_time,
     settle_time,
 )
 from comanip.experiments.operator import OPERATORS, OperatorConfig, load_operator_config
@@ -222,12 +220,9 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
         closest = float(np.min(np.linalg.norm(np.array(recorder.tcp) - goal, axis=1)))
         failure = (f"did not settle within {SETTLE_RADIUS_M * 100:.0f} cm of the goal in "
                    f"{op_cfg.time_limit_s:.0f} s (closest {closest:.3f} m)")
-    t_rec, tcp_rec = np.array(recorder.t) - t0, np.array(recorder.tcp)
-    accepted = [r.t - t0 for r in node.replies if r.kind == ReplyKind.ACCEPTED and r.t >= t0]
     record = TrialRecord(
-        method=method, scene=scene, seed=seed, goal=goal, t=t_rec, tcp=tcp_rec,
-        t_motion_start=first_motion_time(t_rec, tcp_rec, t_from=accepted[0])
-        if accepted and t_rec.size else None,
+        method=method, scene=scene, seed=seed, goal=goal,
+        t=np.array(recorder.t) - t0, tcp=np.array(recorder.tcp),
         force_norm=np.array(recorder.force),
         events=[(t - t0, text) for t, text in events if t >= t0],
         obstacle_contacts=recorder.obstacle_contacts,
