@@ -10,7 +10,7 @@ import pytest
 
 from comanip.core.messages import WristPose
 from comanip.nodes.coordinator import InputRelease
-from comanip.nodes.sight import SIM_COMPUTE_S, Sight, wall_clock
+from comanip.nodes.sight import SIM_COMPUTE_S, Sight
 from comanip.perception.vision.pipeline import WristPipeline
 from comanip.perception.vision.tracker import TrackerConfig, WristTracker
 
@@ -66,7 +66,11 @@ def test_wall_clock_thread_tracks_a_recording_in_the_node_clock(tmp_path) -> Non
                              tracker, time.perf_counter)
     poses: list[WristPose] = []
     sight = Sight(pipeline, poses.append)
-    now = wall_clock()
+    t0 = time.monotonic()
+
+    def now() -> float:
+        return time.monotonic() - t0
+
     thread = sight.watch(now)
     deadline = time.monotonic() + 60
     while not sight.done and time.monotonic() < deadline:
@@ -91,7 +95,7 @@ def test_a_failing_camera_surfaces_in_the_node_thread(scene) -> None:
 
     pipeline.step = broken  # type: ignore[method-assign]
     sight = Sight(pipeline, lambda pose: None)
-    sight.watch(wall_clock()).join(5)
+    sight.watch(time.monotonic).join(5)
     with pytest.raises(RuntimeError, match="USB reset"):
         sight.drain()
     assert sight.done

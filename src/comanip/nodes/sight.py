@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import queue
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -104,8 +103,3 @@ class Sight:
         """Release the camera."""
         self.pipeline.camera.close()
 
-
-def wall_clock(start: float | None = None) -> Callable[[], float]:
-    """Seconds since `start` (default: now) on the monotonic clock."""
-    t0 = time.monotonic() if start is None else start
-    return lambda: time.monotonic() - t0
