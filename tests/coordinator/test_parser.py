@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 from comanip.coordinator.commands import Command, Direction, command_from_json
-from comanip.coordinator.language import canonical_phrases
-from comanip.coordinator.parser import CommandParseError, parse_command, tokenize
+from comanip.coordinator.language import canonical_phrases, example_phrases
+from comanip.coordinator.parser import CommandParseError, can_continue, parse_command, tokenize
 from comanip.errors import ComanipError
 
 
@@ -347,3 +347,36 @@ def test_tokenize_lowercases_splits_and_drops_fillers() -> None:
     ]
     assert tokenize("RESIST LESS ROT_Z") == ["resist", "less", "rot", "z"]
     assert tokenize("move up .5 m") == ["move", "up", ".5", "m"]
+
+
+@pytest.mark.parametrize(("text", "goes_on"), [
+    ("move up", True),  # a distance may follow
+    ("move up twenty centimeters", False),
+    ("move twenty centimeters up", False),
+    ("move up twenty", True),  # not a command yet
+    ("stop", True),  # "stop listening", "stop following"
+    ("stiffer", True),  # "stiffer in x"
+    ("stiffer in x", False),  # only "axis" could follow, which changes nothing
+    ("open the gripper please", False),
+    ("go back", True),  # "go back to the previous pose"
+    ("allow compliance only x", False),
+])
+def test_whether_a_sentence_can_go_on(text: str, goes_on: bool) -> None:
+    assert can_continue(text) is goes_on
+
+
+def test_a_sentence_that_cannot_go_on_begins_no_other_command() -> None:
+    """The speech pipeline acts on such a sentence before the endpointer: no longer sentence
+    with another meaning may start with it."""
+    phrases = list(dict.fromkeys(
+        [*canonical_phrases(), *example_phrases(random.Random(3), 3000)]))
+    tokens = {p: tuple(tokenize(p)) for p in phrases}
+    ended = [p for p in phrases if not can_continue(p)]
+    assert 0.5 * len(phrases) < len(ended) < len(phrases)
+    by_start: dict[tuple[str, ...], list[str]] = {}
+    for p in phrases:
+        for k in range(1, len(tokens[p])):
+            by_start.setdefault(tokens[p][:k], []).append(p)
+    for p in ended:
+        longer = by_start.get(tokens[p], [])
+        assert all(parse_command(q) == parse_command(p) for q in longer), (p, longer)

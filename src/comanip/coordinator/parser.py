@@ -17,6 +17,7 @@ from comanip.coordinator.language import (
     Opt,
     Phrase,
     Seq,
+    refs,
 )
 from comanip.errors import ComanipError
 
@@ -92,9 +93,12 @@ class _Failure:
 class _Matcher:
     """All readings of a token list; remembers the furthest point where reading failed."""
 
-    def __init__(self, tokens: Sequence[str]) -> None:
+    def __init__(self, tokens: Sequence[str], keep_optional: bool = False) -> None:
         self.tokens = tokens
         self.failures: list[_Failure] = []
+        # Also remember optional words that were not said, where they lead to a slot
+        # ("stiffer [in <resist_target>]"); ones that only decorate ("x [axis]") are dropped.
+        self.keep_optional = keep_optional
 
     def match(self, expr: Expr, pos: int) -> list[tuple[int, Captures]]:
         """Every (end, captured slots) of expr read from tokens[pos:]."""
@@ -119,7 +123,9 @@ class _Matcher:
             mark = len(self.failures)
             found = self.match(expr.item, pos)
             # An optional word that was not said is not worth suggesting ("to", "the", "axis").
-            self.failures[mark:] = [f for f in self.failures[mark:] if f.pos != pos or not f.word]
+            if not (self.keep_optional and refs(expr.item)):
+                self.failures[mark:] = [
+                    f for f in self.failures[mark:] if f.pos != pos or not f.word]
             return [(pos, ()), *found]
         return [(end, ((expr.name, value),)) for end, value in self.rule(expr.name, pos)]
 
@@ -189,3 +195,12 @@ def parse_command(text: str) -> Command:
     if not readings:
         raise CommandParseError(matcher.explain())
     return readings[0]
+
+
+def can_continue(text: str) -> bool:
+    """Whether some longer sentence of the language begins with text ("move up" goes on to
+    "move up twenty centimeters"; "open the gripper" ends there, fillers aside)."""
+    tokens = tokenize(text)
+    matcher = _Matcher(tokens, keep_optional=True)
+    matcher.rule(TOP, 0)
+    return any(f.pos >= len(tokens) and (f.expected or f.word) for f in matcher.failures)
