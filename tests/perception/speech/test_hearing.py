@@ -32,7 +32,9 @@ def test_a_recording_on_the_sim_clock_submits_each_command_when_it_is_heard(
     assert [type(c) for _, c in submitted] == [MoveCommand, StopCommand]
     (t_move, command), (t_stop, _) = submitted
     assert command == MoveCommand(command.direction, 0.3) and command.direction.value == "right"
-    assert 0.2 <= t_move - (2.0 + move_end) <= 0.6  # the endpointer's window, then decoding
-    assert 0.0 <= t_stop - (2.0 + stop_end) <= 0.2  # "stop" does not wait for it
+    # A whole command nothing continues is acted on after 0.09 s of quiet, and "stop" after
+    # 0.06 s: neither waits for the endpointer's 0.3 s window.
+    assert 0.05 <= t_move - (2.0 + move_end) <= 0.25
+    assert 0.0 <= t_stop - (2.0 + stop_end) <= 0.2
     assert [o.action.value for _, _, o in hearing.heard] == ["submitted", "submitted"]
     assert said == []

@@ -61,6 +61,7 @@ def test_stop_is_heard_before_the_endpointer_and_once(clip, recogniser) -> None:
     assert all(isinstance(h.recognition.command, StopCommand) for h in early + late)
     # Two detector frames of quiet against the endpointer's 0.3 s window.
     assert late[0].decided_s - early[0].decided_s >= 0.15
-    # A longer command that begins with "stop" still arrives whole once the endpointer closes.
-    final = [h for h in hear("stop following", SpeechPipeline.EARLY_STOP_S) if not h.early]
-    assert [h.recognition.text for h in final] == ["stop following"]
+    # A longer command that begins with "stop" still arrives whole, after any early "stop".
+    *before, last = hear("stop following", SpeechPipeline.EARLY_STOP_S)
+    assert last.recognition.text == "stop following"
+    assert all(h.early and isinstance(h.recognition.command, StopCommand) for h in before)

@@ -1,20 +1,26 @@
 """Audio stream -> endpointer -> streaming recogniser -> what was heard, and when.
 
 The recogniser is fed while the person speaks, so when the endpointer closes an utterance
-only the end of decoding is left. "stop" does not wait for the endpointer: once the voice
-activity detector has heard `early_stop_s` of quiet and the best whole sentence so far is
-a confident "stop", it is reported at once (a wrong stop is safe; a late one is not).
+only the end of decoding is left. Two kinds of result do not wait for the endpointer's
+window (0.3 s of quiet), each once the voice activity detector has heard a little quiet:
+- "stop", after `early_stop_s`: the best whole sentence so far is a confident "stop" (a
+  wrong stop is safe; a late one is not). Decoding goes on; "stop listening" still counts.
+- a whole command that nothing in the language continues ("open the gripper", "move up
+  twenty centimeters", but not "move up", which may go on to a distance), after
+  `early_commit_s`: the utterance is decoded to its end and acted on. Speech that follows
+  within the endpointer's window is a new utterance (a trailing "please" is dropped).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from comanip.coordinator.commands import StopCommand
+from comanip.coordinator.parser import can_continue
 from comanip.perception.speech.asr import Recogniser, Recognition
 from comanip.perception.speech.audio import (
     SAMPLE_RATE,
@@ -31,13 +37,67 @@ class Heard:
     recognition: Recognition
     start_s: float  # the utterance began
     end_s: float  # speech ended, as the voice activity detector saw it
-    decided_s: float  # the recogniser was asked (the endpointer closed, or early stop)
-    early: bool = False  # a "stop" reported before the endpointer closed
+    decided_s: float  # the recogniser was asked (the endpointer closed, or early)
+    early: bool = False  # reported before the endpointer closed (a "stop", a whole command)
 
     @property
     def ready_s(self) -> float:
         """Stream time at which the result exists: the decision plus the recogniser's work."""
         return self.decided_s + self.recognition.latency_ms / 1000
+
+
+class TrailingQuiet:
+    """How long the open utterance has been quiet [s]: by the voice activity detector (30 ms
+    frames), and in a quiet room also by level (10 ms frames). The detector holds "speech"
+    for about 60 ms after the last word; the level falls at once, below 35 dB under the
+    utterance's loudest frame (the benchmark's own end of speech). The level counts only
+    where the room before the utterance was at least `QUIET_ROOM_DB` under that frame: in
+    noise, the weak ends of words sink into it."""
+
+    RANGE_DB, QUIET_ROOM_DB = 35.0, 38.0
+
+    def __init__(self, frame: int) -> None:
+        from pocketsphinx import Vad
+
+        self._vad = Vad(Vad.STRICT, SAMPLE_RATE, frame / SAMPLE_RATE)
+        self._floor, self._peak = 0.0, 0.0
+        self.by_vad, self._by_level = 0.0, 0.0
+        self.speech = False  # the last chunk had voice in it
+
+    def start(self, preroll: Samples) -> None:
+        """A new utterance; its first chunk starts with the room before it."""
+        power = self._powers(preroll)
+        self._floor = float(np.percentile(power, 25)) if power.size else 0.0
+        self._peak = float(power.max()) if power.size else 0.0
+        self.by_vad = self._by_level = 0.0
+        self.speech = True
+
+    def feed(self, chunk: Samples) -> float:
+        """One detector frame of the utterance; the quiet at its end [s]."""
+        self.speech = self._vad.is_speech(np.asarray(chunk, dtype=np.int16).tobytes())
+        self.by_vad = 0.0 if self.speech else self.by_vad + chunk.size / SAMPLE_RATE
+        power = self._powers(chunk)
+        self._peak = max(self._peak, float(power.max(initial=0.0)))
+        if self._floor > self._peak * 10 ** (-self.QUIET_ROOM_DB / 10):
+            return self.by_vad
+        level = self._peak * 10 ** (-self.RANGE_DB / 10)
+        for p in power:
+            self._by_level = self._by_level + 0.01 if p < level else 0.0
+        return max(self.by_vad, self._by_level)
+
+    @staticmethod
+    def _powers(x: Samples) -> np.ndarray:  # type: ignore[type-arg]
+        n = SAMPLE_RATE // 100
+        y = np.asarray(x[: x.size // n * n], dtype=np.float64).reshape(-1, n)
+        return (y**2).mean(axis=1)
+
+
+def final(rec: Recognition, confidence: float) -> bool:
+    """Whether a recognition is a whole command, heard with at least `confidence`, that
+    nothing in the language could continue: acting on it cannot cut the speaker short.
+    (Answers wait for the endpointer: "yes" is too like the first word of much chatter.)"""
+    return (not rec.rejected and rec.command is not None and rec.confidence >= confidence
+            and not can_continue(rec.text))
 
 
 class SpeechPipeline:
@@ -47,17 +107,25 @@ class SpeechPipeline:
     # (0.12 s: 118 ms median to the robot slowing; 0.06 s: 58 ms, with no stray early stop
     # and the same accuracy on benchmarks/speech.py --quick.)
     EARLY_STOP_S = 0.06
+    EARLY_COMMIT_S = 0.06  # likewise for a whole command nothing can continue
+    # ... heard with this confidence: below it, a motion is asked back anyway (the gate's
+    # confirm_below), and chatter with a pause in it was acted on 1.5 times as often.
+    EARLY_COMMIT_CONFIDENCE = 0.8
 
     def __init__(self, recogniser: Recogniser, splitter: UtteranceSplitter | None = None,
-                 early_stop_s: float | None = EARLY_STOP_S) -> None:
-        from pocketsphinx import Vad
-
+                 early_stop_s: float | None = EARLY_STOP_S,
+                 early_commit_s: float | None = EARLY_COMMIT_S,
+                 early_commit_confidence: float = EARLY_COMMIT_CONFIDENCE) -> None:
         self.recogniser = recogniser
         self.splitter = splitter or UtteranceSplitter()
-        self.early_stop_s = early_stop_s
-        self._vad = Vad(Vad.STRICT, SAMPLE_RATE, self.splitter.frame / SAMPLE_RATE)
-        self._quiet = 0  # frames of non-speech at the end of the open utterance
+        self.early_stop_s, self.early_commit_s = early_stop_s, early_commit_s
+        self.early_commit_confidence = early_commit_confidence
+        self._quiet = TrailingQuiet(self.splitter.frame)
+        self._asked: set[str] = set()  # early decisions already tried in this pause
         self._stopped = False  # "stop" already reported for the open utterance
+        self._committed = False  # a command was acted on; the recogniser's utterance is over
+        self._rest = False  # the recogniser hears what followed a committed command
+        self._audio: list[Samples] = []  # what the recogniser's open utterance has heard
 
     def feed(self, block: ArrayLike) -> list[Heard]:
         """Audio in; what was heard in it out."""
@@ -73,25 +141,66 @@ class SpeechPipeline:
             yield from self.feed(block)
         yield from self.close()
 
+    def _due(self, what: str, after_s: float | None, quiet_s: float) -> bool:
+        """Whether the pause has just grown past after_s (once per pause)."""
+        if after_s is None or quiet_s < after_s - 1e-9 or what in self._asked:
+            return False
+        self._asked.add(what)
+        return True
+
+    def _restart(self) -> None:
+        """Open a new recogniser utterance with the audio kept so far."""
+        self.recogniser.start()
+        for samples in self._audio:
+            self.recogniser.feed(samples)
+
     def _on(self, chunk: SpeechChunk) -> Heard | None:
         if chunk.first:
             self.recogniser.start()
-            self._quiet, self._stopped = 0, False
-        self.recogniser.feed(chunk.samples)
+            self._stopped, self._committed, self._rest = False, False, False
+            self._audio = []
+            self._quiet.start(chunk.samples)
+            quiet_s = 0.0
+        elif not chunk.last:
+            quiet_s = self._quiet.feed(chunk.samples)
+        self._audio.append(chunk.samples)
+        if self._committed:
+            if not self._quiet.speech or chunk.last:
+                return None  # quiet after a committed command; the endpointer ends it
+            self._committed, self._rest = False, True  # the person goes on: hear it anew
+            self._restart()
+        else:
+            self.recogniser.feed(chunk.samples)
         if chunk.last:
             rec = self.recogniser.finish()
             if self._stopped and isinstance(rec.command, StopCommand):
                 return None  # already acted on
+            if self._rest and rec.rejected:
+                return None  # what trailed a command ("please", a breath) is not one
             return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
-        if self.early_stop_s is None or self._stopped or chunk.first:
-            return None
-        speech = self._vad.is_speech(np.asarray(chunk.samples, dtype=np.int16).tobytes())
-        self._quiet = 0 if speech else self._quiet + 1
-        quiet_s = self._quiet * self.splitter.frame / SAMPLE_RATE
-        if self._quiet != round(self.early_stop_s * SAMPLE_RATE / self.splitter.frame):
-            return None  # look once per pause, when it reaches early_stop_s
-        partial = self.recogniser.peek()
-        if partial is None or partial.rejected or not isinstance(partial.command, StopCommand):
-            return None
-        self._stopped = True
-        return Heard(partial, chunk.start_s, chunk.at_s - quiet_s, chunk.at_s, early=True)
+        if quiet_s == 0.0:
+            self._asked.clear()
+        # "stop" waits for the detector: by level alone, pauses inside longer commands
+        # were heard as a stop (0.7 % of them, against none).
+        if not self._stopped and self._due("stop", self.early_stop_s, self._quiet.by_vad):
+            partial = self.recogniser.peek()
+            if partial is not None and not partial.rejected and isinstance(
+                    partial.command, StopCommand):
+                self._stopped = True
+                return Heard(partial, chunk.start_s, chunk.at_s - self._quiet.by_vad,
+                             chunk.at_s, True)
+        if self._due("commit", self.early_commit_s, quiet_s):
+            partial = self.recogniser.peek()
+            sure = self.early_commit_confidence
+            if partial is None or not final(partial, sure):
+                return None
+            rec = self.recogniser.finish()  # the whole utterance, decoded to its end
+            rec = replace(rec, latency_ms=rec.latency_ms + partial.latency_ms)
+            if not final(rec, sure) or rec.command != partial.command:
+                self._restart()  # the end changed the reading: wait for the endpointer
+                return None
+            self._committed, self._audio = True, []
+            if self._stopped and isinstance(rec.command, StopCommand):
+                return None
+            return Heard(rec, chunk.start_s, chunk.at_s - quiet_s, chunk.at_s, True)
+        return None
