@@ -21,6 +21,7 @@ from comanip.coordinator.language import (
 )
 from comanip.perception.speech.grammar import (
     ANSWERS,
+    CHATTER,
     TOP_RULE,
     grammar_words,
     interpret,
@@ -80,6 +81,14 @@ def test_every_sentence_of_the_grammar_parses() -> None:
     assert all(_in_grammar(p, rules) for p in sample)
     assert [p for p in sample if interpret(p).command is None] == []
     assert all(_in_grammar(a, rules) and interpret(a).answer is not None for a in ANSWERS)
+
+
+def test_chatter_is_in_the_grammar_and_means_nothing() -> None:
+    rules = _rules(speech_jsgf())
+    for word in CHATTER:
+        meaning = interpret(word)
+        assert _in_grammar(word, rules)
+        assert meaning.command is None and meaning.answer is None and meaning.error
 
 
 def test_partial_paths_are_not_sentences() -> None:

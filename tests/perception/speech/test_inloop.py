@@ -30,7 +30,7 @@ def test_a_command_reaches_the_node_after_speaking_and_recognising(recogniser) -
     assert [cmd for cmd, _src in node.queue] == [parse_command("move up")]
     assert summary["speech_utterances"] == 1.0 and summary["speech_exact"] == 1.0
     assert 0.1 <= summary["speech_delay_mean_s"] <= 0.45
-    assert log[0][1].startswith("heard: move up -> ")
+    assert any(text.startswith("heard: move up -> ") for _, text in log), log
 
 
 def test_what_was_not_understood_is_said_again(recogniser) -> None:

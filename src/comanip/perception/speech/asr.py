@@ -30,6 +30,7 @@ from comanip.errors import ConfigError, MissingDependencyError
 from comanip.perception.speech.audio import SAMPLE_RATE, Samples, SpeechError, to_int16
 from comanip.perception.speech.grammar import (
     ANSWERS,
+    CHATTER,
     PRONUNCIATIONS,
     grammar_words,
     interpret,
@@ -116,6 +117,8 @@ def _judge(text: str, confidence: float, threshold: float, audio_s: float) -> Re
 
 # --- pocketsphinx ------------------------------------------------------------------------------
 
+_DEFAULT_WIP = 0.65  # pocketsphinx's word insertion penalty, under which confidence was set
+
 
 @dataclass(frozen=True)
 class PocketsphinxConfig:
@@ -125,17 +128,25 @@ class PocketsphinxConfig:
     # accented or fast speech, and then nothing is recognised at all.
     beam: float = 1e-80
     word_beam: float = 1e-60
+    # Word insertion penalty: pocketsphinx's 0.65 lets the search split words ("disallow"
+    # -> "please allow", "millimeters" -> "three meters"). The confidence gives back what
+    # a lower one costs beyond 0.65, so its calibration below holds for any.
+    word_insertion_penalty: float = 0.01
     # Confidence = logistic((llr - llr_center) / llr_scale), llr = (grammar minus phone loop
     # log-likelihood + utterance_bonus) per frame of speech [log base 1.0001]. The bonus
     # offsets the grammar path's fixed entry and exit costs, which otherwise sink short
-    # commands. Set on 3 voices x (56 commands + 40 unrelated sentences) streamed through
-    # the endpointer: at 0.5, 85 % of the commands come out exact and 6 % of the unrelated
-    # sentences are accepted (with the centre at 3: 89 % and 27 %).
+    # commands. The centre was set on a calibration set that benchmarks/speech.py does not
+    # use: 5 other espeak-ng voices x (80 generated commands + 30 other chatter sentences),
+    # clean and at 20 dB. At 12, 84 / 92 % of the commands came out exact and 4.0 / 5.3 % of
+    # the chatter was accepted (at 10: 87 / 94 % and 6.7 / 8.7 %; at 15: 80 / 88 % and 3 %).
     utterance_bonus: float = 3000.0
-    llr_center: float = 10.0
+    llr_center: float = 12.0
     llr_scale: float = 6.0
     min_voiced: float = 0.3  # fraction of the words' span the voice detector must call speech
     max_phone_s: float = 0.3  # longest mean phone of a word [s] (slow speech: about 0.12 s)
+    # Phrase-final lengthening: "resist more y" at 140 words/min draws its "y" out to 0.68 s.
+    final_lengthening_s: float = 0.3
+    max_unexplained: float = 0.2  # voiced frames outside the words, as a fraction of all
     reject_below: float = 0.5
     # Starting cepstral mean: pocketsphinx's "40,3,-1" is far from speech at a normal level
     # (c0 about 48, measured over espeak-ng and flite voices), and the first utterances
@@ -144,7 +155,7 @@ class PocketsphinxConfig:
     model_dir: str | None = None  # None: the English model in pocketsphinx's wheel
 
     def __post_init__(self) -> None:
-        for name in ("beam", "word_beam"):
+        for name in ("beam", "word_beam", "word_insertion_penalty"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"pocketsphinx `{name}` must be in (0, 1)")
         if self.llr_scale <= 0.0:
@@ -176,7 +187,7 @@ class PocketsphinxRecogniser:
             samprate=SAMPLE_RATE, loglevel="FATAL", bestpath=False, cmninit=cfg.cmn_init)
         try:
             self._grammar = ps.Decoder(beam=cfg.beam, pbeam=cfg.beam, wbeam=cfg.word_beam,
-                                       **common)
+                                       wip=cfg.word_insertion_penalty, **common)
             self._phones = ps.Decoder(allphone=str(root / "en-us-phone.lm.bin"), **common)
         except (RuntimeError, ValueError) as exc:
             raise SpeechError(f"cannot load the pocketsphinx model from {root}: {exc}") from exc
@@ -188,6 +199,7 @@ class PocketsphinxRecogniser:
             self._grammar.add_word(word, phones, False)
         self._grammar.add_jsgf_string("commands", jsgf)
         self._grammar.activate_search("commands")
+        self._lw = float(self._grammar.config["lw"])
         self._cmn = (self._grammar.get_cmn(), self._phones.get_cmn())
         self._vad = ps.Vad(ps.Vad.STRICT, SAMPLE_RATE, 0.03)
         self._vad_frame = self._vad.frame_bytes // 2
@@ -240,15 +252,25 @@ class PocketsphinxRecogniser:
             return hyp.hypstr, 0.0  # a score too small to represent: nothing like speech
         # Words found where the voice activity detector heard no voice, or drawn out far
         # beyond any speaking rate, are noise.
+        # Voice outside the words is speech the sentence does not explain: more words than
+        # a command has, or noise that the detector hears as voice.
         span = self._voiced[words[0].start_frame // 3 : words[-1].end_frame // 3 + 1]
         if not span or sum(span) < self.cfg.min_voiced * len(span):
             return hyp.hypstr, 0.0
-        for w in words:
+        if sum(self._voiced) - sum(span) > self.cfg.max_unexplained * sum(self._voiced) + 2:
+            return hyp.hypstr, 0.0
+        for i, w in enumerate(words):
             n_phones = len((self._grammar.lookup_word(w.word.split("(")[0]) or "x").split())
-            if w.end_frame - w.start_frame + 1 > self.cfg.max_phone_s * 100 * n_phones:
+            longest = self.cfg.max_phone_s * n_phones + (  # the last word may be drawn out
+                self.cfg.final_lengthening_s if i == len(words) - 1 else 0.0)
+            if w.end_frame - w.start_frame + 1 > 100 * longest:
                 return hyp.hypstr, 0.0
         log = self._grammar.logmath.log  # scores come as base**score: back to the log domain
-        llr = (log(hyp.score) - log(phones.score) + self.cfg.utterance_bonus) / speech
+        # The search charges log(wip) * lw, shifted by 10 bits as its scores are, per word
+        # and silence of the path.
+        n = sum(1 for s in self._grammar.seg() if not s.word.startswith(("(", "[")))
+        extra = log(self.cfg.word_insertion_penalty / _DEFAULT_WIP) * self._lw / 1024 * n
+        llr = (log(hyp.score) - log(phones.score) - extra + self.cfg.utterance_bonus) / speech
         z = (llr - self.cfg.llr_center) / self.cfg.llr_scale
         return hyp.hypstr, 1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0)))
 
@@ -336,7 +358,7 @@ class WhisperRecogniser:
                 "faster-whisper is not installed: pip install 'comanip[whisper]'") from exc
         self.cfg = config
         self._model = WhisperModel(str(model), device="cpu", compute_type=config.compute_type)
-        self._phrases = [*canonical_phrases(), *ANSWERS]
+        self._phrases = [*canonical_phrases(), *ANSWERS, *CHATTER]
         # Whisper keeps only the last 224 prompt tokens: one phrase per command form, the
         # slot values left to the audio.
         self._prompt = ", ".join(dict.fromkeys(

@@ -16,6 +16,10 @@ from comanip.coordinator.language import WRAPPER, GrammarError, Opt, Phrase, jsg
 from comanip.coordinator.parser import CommandParseError, parse_command
 
 ANSWERS: dict[str, bool] = {"yes": True, "confirm": True, "no": False, "cancel": False}
+# Words said to a robot that are not commands. In the grammar they give the search somewhere
+# to put them: without, "please" alone is heard as "freeze", confidently.
+# Short ones ("um", "hello") took short commands from some voices ("move up" -> "hello").
+CHATTER: tuple[str, ...] = ("please", "thanks", "thank you", "okay", "sorry")
 TOP_RULE = "utterance"
 # Second pronunciations the dictionary lacks (word(n), ARPAbet): the British "zed".
 PRONUNCIATIONS: tuple[tuple[str, str], ...] = (("z(2)", "Z EH D"),)
@@ -34,8 +38,9 @@ def speech_jsgf() -> str:
     text = jsgf_grammar()
     if len(_PUBLIC.findall(text)) != 1:
         raise GrammarError("the language's JSGF no longer has one 'public <command> = ' rule")
-    answers = " | ".join(ANSWERS)
-    head = f"public <{TOP_RULE}> = <command> | <answer>;\n<answer> = {answers};\n"
+    answers, chatter = " | ".join(ANSWERS), " | ".join(CHATTER)
+    head = (f"public <{TOP_RULE}> = <command> | <answer> | <chatter>;\n"
+            f"<answer> = {answers};\n<chatter> = {chatter};\n")
     body = _PUBLIC.sub("<command> = ", text)
     at = body.index("<command> = ")
     return body[:at] + head + body[at:]
@@ -72,6 +77,8 @@ def interpret(text: str) -> Meaning:
     wake = bool(words) and words[0] == WAKE_WORD
     if " ".join(words) in ANSWERS:
         return Meaning(answer=ANSWERS[" ".join(words)])
+    if " ".join(words) in CHATTER:
+        return Meaning(error=f"{text!r} is not said to the robot")
     try:
         return Meaning(command=parse_command(text), wake=wake)
     except CommandParseError as exc:
