@@ -7,16 +7,19 @@ and 10 dB SNR; plus unrelated sentences that must not become commands. Each clip
 through the endpointer and the recogniser as a microphone would deliver it. Also timed:
 "stop" spoken while the simulated robot moves, to the robot decelerating.
 
-    .venv/bin/python benchmarks/speech.py [--quick]
+    .venv/bin/python benchmarks/speech.py [--quick] [--jobs N]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import os
 import random
 import shutil
 import time
 import zlib
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -74,8 +77,8 @@ def commands(quick: bool) -> list[str]:
 
 
 def _hear(recogniser: PocketsphinxRecogniser, clip: np.ndarray,  # type: ignore[type-arg]
-          early_s: float | None) -> list:  # type: ignore[type-arg]
-    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s)
+          early_s: float | None, commit_s: float | None) -> list:  # type: ignore[type-arg]
+    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s, early_commit_s=commit_s)
     return list(pipeline.run(ArraySource(clip).blocks()))
 
 
@@ -113,6 +116,53 @@ def stop_reaction(recogniser: PocketsphinxRecogniser, synth: Synthesiser,
     return float(slowing[0] - t_end) if slowing.size else float("nan")
 
 
+def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
+            early_s: float | None, commit_s: float | None
+            ) -> tuple[dict[str, dict[str, list[float]]], list[bool], float]:
+    """One voice: per condition the benchmark's lists, the clean exact list, and the time
+    from a spoken "stop" to the robot decelerating. A fresh recogniser per voice, so the
+    figures do not depend on which process measured which voices before."""
+    recogniser = PocketsphinxRecogniser()
+    confirm = GateConfig().confirm_below
+    said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
+    rows: dict[str, dict[str, list[float]]] = {}
+    clean: list[bool] = []
+    for name, snr in CONDITIONS:
+        r = rows.setdefault(name, {k: [] for k in (
+            "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "latency_ms",
+            "end_to_result_s", "stray_stop", "early")})
+        for text in (*phrases, *sentences):
+            clip = in_room(said[text], _rng(text, synth.name, snr), snr)
+            heard = _hear(recogniser, clip, early_s, commit_s)
+            accepted = [h for h in heard if not h.recognition.rejected]
+            end = 0.3 + speech_bounds(said[text])[1]
+            for h in heard:
+                r["latency_ms"].append(h.recognition.latency_ms)
+            if accepted and text not in sentences:
+                r["end_to_result_s"].append(accepted[-1].ready_s - end)
+            got = accepted[-1].recognition if accepted else None
+            truth = None if text in sentences else parse_command(text)
+            if not isinstance(truth, StopCommand):  # an early "stop" here halts for nothing
+                r["stray_stop"].append(any(h.early and isinstance(
+                    h.recognition.command, StopCommand) for h in heard))
+            if got is not None:
+                r["early"].append(accepted[-1].early)
+            if text in sentences:
+                r["false_accept"].append(got is not None)
+                continue
+            exact = got is not None and got.command == truth
+            r["exact"].append(exact)
+            r["rejected"].append(got is None)
+            wrong = got is not None and not exact
+            r["wrong"].append(wrong)
+            r["wrong_unasked"].append(wrong and not (
+                got is not None and got.command is not None and moves_robot(got.command)
+                and got.confidence < confirm))
+            if name == "clean":
+                clean.append(exact)
+    return rows, clean, stop_reaction(recogniser, synth, early_s)
+
+
 def main() -> None:
     """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -121,68 +171,53 @@ def main() -> None:
     parser.add_argument("--early-stop-s", type=float, default=SpeechPipeline.EARLY_STOP_S,
                         metavar="S", help="quiet after which a 'stop' is acted on before the "
                         f"endpointer closes (default {SpeechPipeline.EARLY_STOP_S}; 0: never)")
+    parser.add_argument("--early-commit-s", type=float,
+                        default=SpeechPipeline.EARLY_COMMIT_S, metavar="S",
+                        help="quiet after which a whole command nothing continues is acted on "
+                        f"(default {SpeechPipeline.EARLY_COMMIT_S}; 0: wait for the endpointer)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                        help="voices measured in parallel processes (default: 2)")
     args = parser.parse_args()
-    early_s = args.early_stop_s or None
+    early_s, commit_s = args.early_stop_s or None, args.early_commit_s or None
     wall0 = time.perf_counter()
-    recogniser = PocketsphinxRecogniser()
-    confirm = GateConfig().confirm_below
     synths, phrases = voices(args.quick), commands(args.quick)
     sentences = UNRELATED[::2] if args.quick else UNRELATED
     print(f"{len(phrases)} commands and {len(sentences)} unrelated sentences x "
           f"{len(synths)} voices ({', '.join(s.name for s in synths)}) x "
-          f"{len(CONDITIONS)} conditions; 'stop' acted on after {early_s} s of quiet")
+          f"{len(CONDITIONS)} conditions; 'stop' acted on after {early_s} s of quiet, whole "
+          f"commands after {commit_s} s; {args.jobs} processes", flush=True)
     rows: dict[str, dict[str, list[float]]] = {}
     per_voice: dict[str, list[bool]] = {}
-    for synth in synths:
-        said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
-        for name, snr in CONDITIONS:
-            r = rows.setdefault(name, {k: [] for k in (
-                "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "latency_ms",
-                "end_to_result_s", "early")})
-            for text in (*phrases, *sentences):
-                clip = in_room(said[text], _rng(text, synth.name, snr), snr)
-                heard = _hear(recogniser, clip, early_s)
-                accepted = [h for h in heard if not h.recognition.rejected]
-                end = 0.3 + speech_bounds(said[text])[1]
-                for h in heard:
-                    r["latency_ms"].append(h.recognition.latency_ms)
-                    r["end_to_result_s"].append(h.ready_s - end)
-                got = accepted[-1].recognition if accepted else None
-                if not text.startswith("stop"):  # an early "stop" here halts for nothing
-                    r["early"].append(any(h.early for h in heard))
-                if text in sentences:
-                    r["false_accept"].append(got is not None)
-                    continue
-                truth = parse_command(text)
-                exact = got is not None and got.command == truth
-                r["exact"].append(exact)
-                r["rejected"].append(got is None)
-                wrong = got is not None and not exact
-                r["wrong"].append(wrong)
-                r["wrong_unasked"].append(wrong and not (
-                    got is not None and got.command is not None and moves_robot(got.command)
-                    and got.confidence < confirm))
-                if name == "clean":
-                    per_voice.setdefault(synth.name, []).append(exact)
-        print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
+    reactions: list[float] = []
+    work = functools.partial(measure, phrases=phrases, sentences=sentences, early_s=early_s,
+                             commit_s=commit_s)
+    with ProcessPoolExecutor(max(1, args.jobs)) as pool:
+        results = pool.map(work, synths)
+        for synth, (voice_rows, clean, reaction) in zip(synths, results, strict=True):
+            for name, r in voice_rows.items():
+                for key, xs in r.items():
+                    rows.setdefault(name, {}).setdefault(key, []).extend(xs)
+            per_voice[synth.name] = clean
+            reactions.append(reaction)
+            print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
 
     def pct(xs: list[float]) -> str:
         return f"{100 * float(np.mean(xs)):5.1f} %" if xs else "  n/a"
 
     print("\n| condition | exact | rejected | wrong | wrong, not asked back | false accepts "
-          "| latency after endpoint [ms] median / p95 | end of speech -> result [ms] "
-          "median / p95 | stray early stops |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| decoding after the decision [ms] median / p95 | end of speech -> "
+          "command [ms] median / p95 | acted on before the endpointer | stray early stops |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         lat, e2r = np.array(r["latency_ms"]), 1000 * np.array(r["end_to_result_s"])
         print(f"| {name} | {pct(r['exact'])} | {pct(r['rejected'])} | {pct(r['wrong'])} "
               f"| {pct(r['wrong_unasked'])} | {pct(r['false_accept'])} "
               f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
-              f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} |")
+              f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} "
+              f"| {pct(r['stray_stop'])} |")
     print("\n| voice (clean) | exact |\n|---|---|")
     for name, xs in per_voice.items():
         print(f"| {name} | {pct(xs)} |")
-    reactions = [stop_reaction(recogniser, s, early_s) for s in synths]
     print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
           f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
           f"over {len(reactions)} voices (target <= 300 ms)")
