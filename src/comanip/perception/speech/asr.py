@@ -136,9 +136,10 @@ class PocketsphinxConfig:
     # log-likelihood + utterance_bonus) per frame of speech [log base 1.0001]. The bonus
     # offsets the grammar path's fixed entry and exit costs, which otherwise sink short
     # commands. The centre was set on a calibration set that benchmarks/speech.py does not
-    # use: 5 other espeak-ng voices x (80 generated commands + 30 other chatter sentences),
-    # clean and at 20 dB. At 12, 84 / 92 % of the commands came out exact and 4.0 / 5.3 % of
-    # the chatter was accepted (at 10: 87 / 94 % and 6.7 / 8.7 %; at 15: 80 / 88 % and 3 %).
+    # use (benchmarks/speech_calibration.py): 5 other espeak-ng voices x (80 generated
+    # commands + 30 other chatter sentences), clean / at 20 dB. At 12, 83.2 / 92.5 % of the
+    # commands came out exact and 3.3 / 6.0 % of the chatter was accepted (at 10: 86.2 /
+    # 94.0 % and 6.0 / 7.3 %; at 14: 81.2 / 88.8 % and 3.3 / 5.3 %).
     utterance_bonus: float = 3000.0
     llr_center: float = 12.0
     llr_scale: float = 6.0
