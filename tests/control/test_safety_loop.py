@@ -329,3 +329,18 @@ def test_a_motion_into_a_singularity_is_stopped_before_it() -> None:
     assert min(manipulability) > 0.01  # stopped short of 0.015 by at most the braking
     loop.run_for(0.2)
     assert loop.backend.tcp_speed() < 0.01  # type: ignore[attr-defined]
+
+
+def test_a_blocking_move_held_by_a_steady_push_gives_up_instead_of_waiting_forever() -> None:
+    """The motion's clock (and so its timeout) stands while held; the blocking call still
+    returns, once held 10 s, and says why. (It had never returned under 40 N.)"""
+    loop, _node, robot = make()
+    start = loop.state.tcp_position.copy()
+    robot.push([-40.0, 0.0, 0.0])
+    result = loop.move_linear(start + [0.1, 0.0, 0.0], speed=0.2, timeout_s=3.0)
+    assert result.status.value == "failed" and "held by force" in result.message
+    assert 10.0 <= loop.time <= 11.5
+    robot.push([0.0, 0.0, 0.0])
+    loop.run_for(2.0)  # let go: the force guard clears and the arm holds where it is
+    again = loop.move_linear(start + [0.1, 0.0, 0.0], speed=0.2, timeout_s=3.0)
+    assert again.status.value == "finished", again.message

@@ -91,11 +91,18 @@ class ControlLoop:
         return done()
 
     # --- blocking motions (each returns how it ended) -------------------------------
-    def execute(self, motion: Motion) -> MotionResult:
-        """Start a motion and tick until it ends."""
+    def execute(self, motion: Motion, held_timeout_s: float = 10.0) -> MotionResult:
+        """Start a motion and tick until it ends. While the safety layer holds it (speed
+        scale 0) its own clock, and so its timeout, stands still; held `held_timeout_s`
+        of backend time on end, it is given up (FAILED), so a blocking call returns."""
         self.manager.start(motion, self.state)
+        held_s = 0.0
         while self.manager.motion is motion:
             self.tick()
+            held_s = held_s + self.backend.dt if self.manager.speed_scale <= 0.0 else 0.0
+            if held_s > held_timeout_s:
+                causes = ", ".join(sorted(self.safety.causes)) or "the safety layer"
+                self.manager.cancel(self.state, f"held by {causes} for {held_s:.1f} s")
         result = self.manager.last_result
         assert result is not None
         return result
