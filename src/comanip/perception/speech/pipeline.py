@@ -62,7 +62,6 @@ class TrailingQuiet:
         self._vad = Vad(Vad.STRICT, SAMPLE_RATE, frame / SAMPLE_RATE)
         self._floor, self._peak = 0.0, 0.0
         self.by_vad, self._by_level = 0.0, 0.0
-        self.speech = False  # the last chunk had voice in it
 
     def start(self, preroll: Samples) -> None:
         """A new utterance; its first chunk starts with the room before it."""
@@ -70,12 +69,11 @@ class TrailingQuiet:
         self._floor = float(np.percentile(power, 25)) if power.size else 0.0
         self._peak = float(power.max()) if power.size else 0.0
         self.by_vad = self._by_level = 0.0
-        self.speech = True
 
     def feed(self, chunk: Samples) -> float:
         """One detector frame of the utterance; the quiet at its end [s]."""
-        self.speech = self._vad.is_speech(np.asarray(chunk, dtype=np.int16).tobytes())
-        self.by_vad = 0.0 if self.speech else self.by_vad + chunk.size / SAMPLE_RATE
+        speech = self._vad.is_speech(np.asarray(chunk, dtype=np.int16).tobytes())
+        self.by_vad = 0.0 if speech else self.by_vad + chunk.size / SAMPLE_RATE
         power = self._powers(chunk)
         self._peak = max(self._peak, float(power.max(initial=0.0)))
         if self._floor > self._peak * 10 ** (-self.QUIET_ROOM_DB / 10):
@@ -165,7 +163,9 @@ class SpeechPipeline:
             quiet_s = self._quiet.feed(chunk.samples)
         self._audio.append(chunk.samples)
         if self._committed:
-            if not self._quiet.speech or chunk.last:
+            # The detector's "speech" alone is its hangover after the last word, which was
+            # decoded as "no" 21 times in 112: new speech is loud as well.
+            if chunk.last or quiet_s > 0.0:
                 return None  # quiet after a committed command; the endpointer ends it
             self._committed, self._rest = False, True  # the person goes on: hear it anew
             self._restart()
@@ -175,7 +175,7 @@ class SpeechPipeline:
             rec = self.recogniser.finish()
             if self._stopped and isinstance(rec.command, StopCommand):
                 return None  # already acted on
-            if self._rest and rec.rejected:
+            if self._rest and rec.command is None:
                 return None  # what trailed a command ("please", a breath) is not one
             return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
         if quiet_s == 0.0:
