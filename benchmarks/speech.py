@@ -142,7 +142,9 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
                 r["end_to_result_s"].append(accepted[-1].ready_s - end)
             got = accepted[-1].recognition if accepted else None
             truth = None if text in sentences else parse_command(text)
-            if not isinstance(truth, StopCommand):  # an early "stop" here halts for nothing
+            # An early "stop" halts for nothing, unless the text is one or begins with "stop"
+            # ("stop listening": stop first, by design).
+            if not (isinstance(truth, StopCommand) or text.startswith("stop")):
                 r["stray_stop"].append(any(h.early and isinstance(
                     h.recognition.command, StopCommand) for h in heard))
             if got is not None:
