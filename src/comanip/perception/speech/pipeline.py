@@ -2,12 +2,14 @@
 
 The recogniser is fed while the person speaks, so when the endpointer closes an utterance
 only the end of decoding is left. Two kinds of result do not wait for the endpointer's
-window (0.3 s of quiet), each once the voice activity detector has heard a little quiet:
-- "stop", after `early_stop_s`: the best whole sentence so far is a confident "stop" (a
-  wrong stop is safe; a late one is not). Decoding goes on; "stop listening" still counts.
+window (0.3 s of quiet), each once the utterance has been quiet a little while:
+- "stop", after `early_stop_s` by the voice activity detector: the best whole sentence so
+  far is a confident "stop" (a wrong stop is safe; a late one is not). Decoding goes on;
+  "stop listening" still counts.
 - a whole command that nothing in the language continues ("open the gripper", "move up
-  twenty centimeters", but not "move up", which may go on to a distance), after
-  `early_commit_s`: the utterance is decoded to its end and acted on. Speech that follows
+  twenty centimeters", but not "move up", which may go on to a distance), heard with at
+  least `early_commit_confidence`, after `early_commit_s` (by the detector, or in a quiet
+  room by level): the utterance is decoded to its end and acted on. Speech that follows
   within the endpointer's window is a new utterance (a trailing "please" is dropped).
 """
 
@@ -180,8 +182,7 @@ class SpeechPipeline:
             return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
         if quiet_s == 0.0:
             self._asked.clear()
-        # "stop" waits for the detector: by level alone, pauses inside longer commands
-        # were heard as a stop (0.7 % of them, against none).
+        # "stop" keeps to the detector's quiet, with which its 0.06 s was set.
         if not self._stopped and self._due("stop", self.early_stop_s, self._quiet.by_vad):
             partial = self.recogniser.peek()
             if partial is not None and not partial.rejected and isinstance(
