@@ -19,6 +19,7 @@ import random
 import shutil
 import time
 import zlib
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -28,9 +29,9 @@ from comanip.coordinator.commands import StopCommand
 from comanip.coordinator.language import canonical_phrases
 from comanip.coordinator.parser import parse_command
 from comanip.perception.speech.asr import PocketsphinxRecogniser
-from comanip.perception.speech.audio import ArraySource, in_room, speech_bounds
+from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
 from comanip.perception.speech.gate import GateConfig, moves_robot
-from comanip.perception.speech.pipeline import SpeechPipeline
+from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
 
 UNRELATED = (
@@ -76,8 +77,8 @@ def commands(quick: bool) -> list[str]:
     return phrases[::4] if quick else phrases
 
 
-def _hear(recogniser: PocketsphinxRecogniser, clip: np.ndarray,  # type: ignore[type-arg]
-          early_s: float | None, commit_s: float | None) -> list:  # type: ignore[type-arg]
+def _hear(recogniser: PocketsphinxRecogniser, clip: Samples, early_s: float | None,
+          commit_s: float | None) -> list[Heard]:
     pipeline = SpeechPipeline(recogniser, early_stop_s=early_s, early_commit_s=commit_s)
     return list(pipeline.run(ArraySource(clip).blocks()))
 
@@ -203,7 +204,7 @@ def main() -> None:
             reactions.append(reaction)
             print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
 
-    def pct(xs: list[float]) -> str:
+    def pct(xs: Sequence[float]) -> str:
         return f"{100 * float(np.mean(xs)):5.1f} %" if xs else "  n/a"
 
     print("\n| condition | exact | rejected | wrong | wrong, not asked back | false accepts "
@@ -218,8 +219,8 @@ def main() -> None:
               f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} "
               f"| {pct(r['stray_stop'])} |")
     print("\n| voice (clean) | exact |\n|---|---|")
-    for name, xs in per_voice.items():
-        print(f"| {name} | {pct(xs)} |")
+    for name, hits in per_voice.items():
+        print(f"| {name} | {pct(hits)} |")
     print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
           f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
           f"over {len(reactions)} voices (target <= 300 ms)")

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from comanip.coordinator.commands import StopCommand
 from comanip.coordinator.parser import can_continue
@@ -86,7 +86,7 @@ class TrailingQuiet:
         return max(self.by_vad, self._by_level)
 
     @staticmethod
-    def _powers(x: Samples) -> np.ndarray:  # type: ignore[type-arg]
+    def _powers(x: Samples) -> NDArray[np.float64]:
         n = SAMPLE_RATE // 100
         y = np.asarray(x[: x.size // n * n], dtype=np.float64).reshape(-1, n)
         return (y**2).mean(axis=1)
