@@ -128,9 +128,9 @@ class PocketsphinxConfig:
     # accented or fast speech, and then nothing is recognised at all.
     beam: float = 1e-80
     word_beam: float = 1e-60
-    # Word insertion penalty: pocketsphinx's 0.65 lets the search split words ("disallow"
-    # -> "please allow", "millimeters" -> "three meters"). The confidence gives back what
-    # a lower one costs beyond 0.65, so its calibration below holds for any.
+    # Word insertion penalty: pocketsphinx's 0.65 lets the search split words
+    # ("millimeters" -> "three meters", "disallow" -> "please allow", which some voices still
+    # give). The confidence gives back what a lower one costs beyond 0.65.
     word_insertion_penalty: float = 0.01
     # Confidence = logistic((llr - llr_center) / llr_scale), llr = (grammar minus phone loop
     # log-likelihood + utterance_bonus) per frame of speech [log base 1.0001]. The bonus
@@ -253,11 +253,11 @@ class PocketsphinxRecogniser:
             return hyp.hypstr, 0.0  # a score too small to represent: nothing like speech
         # Words found where the voice activity detector heard no voice, or drawn out far
         # beyond any speaking rate, are noise.
-        # Voice outside the words is speech the sentence does not explain: more words than
-        # a command has, or noise that the detector hears as voice.
         span = self._voiced[words[0].start_frame // 3 : words[-1].end_frame // 3 + 1]
         if not span or sum(span) < self.cfg.min_voiced * len(span):
             return hyp.hypstr, 0.0
+        # Voice outside the words is speech the sentence does not explain: more words than
+        # a command has, or noise that the detector hears as voice.
         if sum(self._voiced) - sum(span) > self.cfg.max_unexplained * sum(self._voiced) + 2:
             return hyp.hypstr, 0.0
         for i, w in enumerate(words):
