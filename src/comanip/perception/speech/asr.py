@@ -247,7 +247,8 @@ class PocketsphinxRecogniser:
         hyp, phones = self._grammar.hyp(), self._phones.hyp()
         if hyp is None or not hyp.hypstr or phones is None:
             return "", 0.0
-        words = [s for s in self._grammar.seg() if not s.word.startswith(("<", "[", "("))]
+        segments = list(self._grammar.seg())
+        words = [s for s in segments if not s.word.startswith(("<", "[", "("))]
         speech = sum(s.end_frame - s.start_frame + 1 for s in words)
         if hyp.score <= 0.0 or phones.score <= 0.0 or speech <= 0:
             return hyp.hypstr, 0.0  # a score too small to represent: nothing like speech
@@ -269,7 +270,7 @@ class PocketsphinxRecogniser:
         log = self._grammar.logmath.log  # scores come as base**score: back to the log domain
         # The search charges log(wip) * lw, shifted by 10 bits as its scores are, per word
         # and silence of the path.
-        n = sum(1 for s in self._grammar.seg() if not s.word.startswith(("(", "[")))
+        n = sum(1 for s in segments if not s.word.startswith(("(", "[")))
         extra = log(self.cfg.word_insertion_penalty / _DEFAULT_WIP) * self._lw / 1024 * n
         llr = (log(hyp.score) - log(phones.score) - extra + self.cfg.utterance_bonus) / speech
         z = (llr - self.cfg.llr_center) / self.cfg.llr_scale

@@ -101,13 +101,18 @@ def write_wav(path: str | Path, samples: ArrayLike, rate: int = SAMPLE_RATE) -> 
 # --- levels and noise ------------------------------------------------------------------
 
 
+def frame_powers(samples: ArrayLike, rate: int = SAMPLE_RATE) -> NDArray[np.float64]:
+    """Mean power of each whole 10 ms frame [int16 units^2] (a shorter tail is left out)."""
+    x = np.asarray(samples, dtype=np.float64)
+    n = rate // 100
+    return (x[: len(x) // n * n].reshape(-1, n) ** 2).mean(axis=1)
+
+
 def active_power(samples: ArrayLike, rate: int = SAMPLE_RATE, range_db: float = 35.0) -> float:
     """Mean power of the active speech [int16 units^2]: 10 ms frames within range_db of the
     loudest (pauses do not count, as in an active speech level)."""
     x = np.asarray(samples, dtype=np.float64)
-    n = rate // 100
-    frames = x[: len(x) // n * n].reshape(-1, n) if len(x) >= n else x.reshape(1, -1)
-    power = (frames**2).mean(axis=1)
+    power = frame_powers(x, rate) if len(x) >= rate // 100 else (x**2).mean(keepdims=True)
     if power.size == 0 or power.max() <= 0.0:
         return 0.0
     return float(power[power >= power.max() * 10 ** (-range_db / 10)].mean())
@@ -116,9 +121,8 @@ def active_power(samples: ArrayLike, rate: int = SAMPLE_RATE, range_db: float = 
 def speech_bounds(samples: ArrayLike, rate: int = SAMPLE_RATE, range_db: float = 35.0
                   ) -> tuple[float, float]:
     """First and last instant [s] of sound within range_db of the loudest 10 ms frame."""
-    x = np.asarray(samples, dtype=np.float64)
     n = rate // 100
-    power = (x[: len(x) // n * n].reshape(-1, n) ** 2).mean(axis=1)
+    power = frame_powers(samples, rate)
     if power.size == 0 or power.max() <= 0.0:
         return 0.0, 0.0
     loud = np.flatnonzero(power >= power.max() * 10 ** (-range_db / 10))

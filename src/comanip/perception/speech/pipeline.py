@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from comanip.coordinator.commands import StopCommand
 from comanip.coordinator.parser import can_continue
@@ -29,6 +29,7 @@ from comanip.perception.speech.audio import (
     Samples,
     SpeechChunk,
     UtteranceSplitter,
+    frame_powers,
 )
 
 
@@ -67,7 +68,7 @@ class TrailingQuiet:
 
     def start(self, preroll: Samples) -> None:
         """A new utterance; its first chunk starts with the room before it."""
-        power = self._powers(preroll)
+        power = frame_powers(preroll)
         self._floor = float(np.percentile(power, 25)) if power.size else 0.0
         self._peak = float(power.max()) if power.size else 0.0
         self.by_vad = self._by_level = 0.0
@@ -76,7 +77,7 @@ class TrailingQuiet:
         """One detector frame of the utterance; the quiet at its end [s]."""
         speech = self._vad.is_speech(np.asarray(chunk, dtype=np.int16).tobytes())
         self.by_vad = 0.0 if speech else self.by_vad + chunk.size / SAMPLE_RATE
-        power = self._powers(chunk)
+        power = frame_powers(chunk)
         self._peak = max(self._peak, float(power.max(initial=0.0)))
         if self._floor > self._peak * 10 ** (-self.QUIET_ROOM_DB / 10):
             return self.by_vad
@@ -85,11 +86,6 @@ class TrailingQuiet:
             self._by_level = self._by_level + 0.01 if p < level else 0.0
         return max(self.by_vad, self._by_level)
 
-    @staticmethod
-    def _powers(x: Samples) -> NDArray[np.float64]:
-        n = SAMPLE_RATE // 100
-        y = np.asarray(x[: x.size // n * n], dtype=np.float64).reshape(-1, n)
-        return (y**2).mean(axis=1)
 
 
 def final(rec: Recognition, confidence: float) -> bool:
