@@ -124,3 +124,17 @@ def test_snapping_a_free_transcript_to_the_nearest_command() -> None:
     assert snap("Stop!", phrases) == ("stop", 0.0)
     text, dist = snap("where are my keys", phrases)
     assert text == "" and dist > 0.34
+
+
+def test_backend_names_and_a_missing_whisper_model(monkeypatch) -> None:
+    from comanip.errors import MissingDependencyError
+    from comanip.perception.speech import asr
+    from comanip.perception.speech.audio import SpeechError
+
+    with pytest.raises(SpeechError, match="unknown speech backend 'vosk'"):
+        asr.make_recogniser("vosk")
+    assert isinstance(asr.make_recogniser("pocketsphinx"), PocketsphinxRecogniser)
+    monkeypatch.setattr(asr, "packaged_whisper_model", lambda: None)  # the extra not installed
+    for backend in ("whisper", "pocketsphinx+whisper"):
+        with pytest.raises(MissingDependencyError, match=r"comanip\[whisper\]"):
+            asr.make_recogniser(backend)
