@@ -2,8 +2,9 @@
 and the node's replies spoken back.
 
 audio (sources, endpointing, noise), grammar (JSGF from the command language), asr
-(pocketsphinx; optional faster-whisper), pipeline (streaming recognition, early "stop"),
-gate (confirmation, wake word, push-to-talk), tts (espeak-ng, flite, piper; the TTS node),
-inloop (the simulated operator speaking real audio), cli (`comanip speech`, `comanip listen`).
+(pocketsphinx; optional faster-whisper, alone or as a second opinion), pipeline (streaming
+recognition, early "stop"), gate (confirmation, wake word, push-to-talk), tts (espeak-ng,
+flite, piper; the TTS node), inloop (the simulated operator speaking real audio), cli
+(`comanip speech`, `comanip listen`).
 Heavy dependencies (the `speech` extra) are imported only when used.
 """

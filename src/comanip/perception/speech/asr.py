@@ -10,6 +10,10 @@ laid over noise (no voice in their span, or phones far longer than anyone speaks
 
 Audio is fed while it arrives (`feed`), so at the end of speech only the last frames and
 the comparison remain: `latency_ms` is that remainder, measured on the wall clock.
+
+Optional (the `whisper` extra): faster-whisper alone (`WhisperRecogniser`), or as a second
+opinion on what pocketsphinx is unsure of (`VerifiedRecogniser`); `make_recogniser` builds
+any of them by name.
 """
 
 from __future__ import annotations
