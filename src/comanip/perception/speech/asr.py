@@ -345,7 +345,8 @@ def packaged_whisper_model() -> Path | None:
 
 @dataclass(frozen=True)
 class WhisperConfig:
-    """faster-whisper on a CTranslate2 model directory the user provides (nothing downloads)."""
+    """faster-whisper on a CTranslate2 model directory (`packaged_whisper_model`, or one the
+    user gives; nothing downloads)."""
 
     model_dir: str
     beam_size: int = 5

@@ -87,7 +87,6 @@ class TrailingQuiet:
         return max(self.by_vad, self._by_level)
 
 
-
 def final(rec: Recognition, confidence: float) -> bool:
     """Whether a recognition is a whole command, heard with at least `confidence`, that
     nothing in the language could continue: acting on it cannot cut the speaker short.
