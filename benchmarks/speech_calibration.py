@@ -3,7 +3,7 @@ benchmarks/speech.py does not use (other espeak-ng voices, generated phrasings o
 commands, other chatter), clean and at 20 dB SNR. Each clip is decoded once; the
 confidence is recomputed for every centre from the log-likelihood ratio.
 
-    .venv/bin/python benchmarks/speech_calibration.py [--centres 8 10 12 14 16]
+    .venv/bin/python benchmarks/speech_calibration.py [--centres 8 10 12 14 16] [--warp W ...]
 """
 
 from __future__ import annotations
@@ -44,15 +44,18 @@ def main() -> None:
     """Decode the calibration set; print exact commands and accepted chatter per centre."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--centres", type=float, nargs="+", default=[8, 10, 12, 14, 16])
+    parser.add_argument("--warp", type=float, nargs="+",
+                        default=PocketsphinxConfig().frequency_warps, metavar="W",
+                        help="pocketsphinx's speaker frequency warps to choose from")
     args = parser.parse_args()
     wall0 = time.perf_counter()
-    base = PocketsphinxConfig(reject_below=0.0)
-    recogniser = PocketsphinxRecogniser(base)
+    base = PocketsphinxConfig(reject_below=0.0, frequency_warps=tuple(args.warp))
     phrases = example_phrases(random.Random(11), 80)
     # (condition, is chatter, parses to the truth, llr or None where a hard check said 0)
     rows: list[tuple[str, bool, bool, float | None]] = []
     for voice, rate in VOICES:
         synth = EspeakSynthesiser(voice, rate)
+        recogniser = PocketsphinxRecogniser(base)  # a new speaker: a new session
         for condition, snr in (("clean", None), ("20 dB", 20.0)):
             for text in (*phrases, *CHATTER):
                 rng = np.random.default_rng(zlib.crc32(f"{text}|{voice}|{snr}".encode()))
@@ -80,7 +83,8 @@ def main() -> None:
                        for r in sel]
                 cells.append(f"{100 * np.mean(hit):.1f} %")
         print(f"| {centre:g} | " + " | ".join(cells) + " |")
-    print(f"\n{len(rows)} clips; the default centre is {PocketsphinxConfig().llr_center:g}; "
+    print(f"\n{len(rows)} clips at frequency warps {tuple(args.warp)}; the default centre is "
+          f"{PocketsphinxConfig().llr_center:g}; "
           f"wall time {time.perf_counter() - wall0:.0f} s")
 
 

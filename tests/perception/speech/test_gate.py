@@ -104,11 +104,13 @@ def test_spoken_motion_waits_for_a_spoken_yes(clip, recogniser) -> None:
 
     loop, node = _session()
     said: list[str] = []
-    gate = CommandGate(lambda cmd: node.submit(cmd, source="voice"),
-                       lambda text, urgent: said.append(text), GateConfig(confirm_below=0.999))
-    start = loop.state.tcp_position.copy()
     rec = recognise(recogniser, clip("move up"))
-    assert rec.command == parse_command("move up") and rec.confidence < 0.999
+    assert rec.command == parse_command("move up")
+    # A threshold just above this clean clip's confidence: it is asked back.
+    gate = CommandGate(lambda cmd: node.submit(cmd, source="voice"),
+                       lambda text, urgent: said.append(text),
+                       GateConfig(confirm_below=rec.confidence + 1e-4))
+    start = loop.state.tcp_position.copy()
     assert gate.hear(rec, loop.time).action is Action.ASKED
     assert said == ["did you say move up? say yes to confirm"]
     loop.run_for(1.0)

@@ -138,3 +138,42 @@ def test_backend_names_and_a_missing_whisper_model(monkeypatch) -> None:
     for backend in ("whisper", "pocketsphinx+whisper"):
         with pytest.raises(MissingDependencyError, match=r"comanip\[whisper\]"):
             asr.make_recogniser(backend)
+
+
+def test_frequency_warp_hears_a_high_voice_better(clip) -> None:
+    """Vocal tract length normalisation: en-us+f4's formants sit above the model's
+    speakers; dividing the frequency axis by 1.2 brings them closer (measured per clip:
+    0.16 -> 0.48, 0.28 -> 0.47, 0.27 -> 0.36, 0.56 -> 0.65). A recogniser that may choose
+    picks that warp as the speaker talks, and the model's own 1.0 for a plain voice."""
+    from comanip.errors import ConfigError
+    from comanip.perception.speech.asr import PocketsphinxConfig, make_recogniser
+    from comanip.perception.speech.grammar import interpret
+
+    texts = ("move forward", "close gripper", "open the gripper",
+             "activate compliance controller")
+
+    def heard(recogniser: PocketsphinxRecogniser, voice: str, rate: int) -> list[float]:
+        out = []
+        for text in texts:
+            recogniser.reset()
+            rec = recognise(recogniser, clip(text, voice, rate))  # rejected or not
+            right = interpret(rec.text).command == parse_command(text)
+            out.append(rec.confidence if right else 0.0)
+        return out
+
+    plain, warped = make_recogniser(frequency_warps=[1.0]), make_recogniser(frequency_warps=[1.2])
+    before, after = heard(plain, "en-us+f4", 140), heard(warped, "en-us+f4", 140)
+    assert np.mean(after) > np.mean(before) + 0.1, (before, after)
+    assert min(heard(warped, "en-us", 160)) > 0.5  # the plain voice still comes through
+
+    choosing = make_recogniser()  # 1.0, 1.1, 1.2
+    assert isinstance(choosing, PocketsphinxRecogniser) and choosing.warp == 1.0
+    for text in (*texts, "move left", "approach", "follow my hand"):
+        recognise(choosing, clip(text, "en-us+f4", 140))
+    assert choosing.warp == 1.2
+    choosing.reset()
+    assert choosing.warp == 1.0
+    with pytest.raises(ConfigError, match="frequency_warps"):
+        PocketsphinxConfig(frequency_warps=(1.0, 2.0))
+    with pytest.raises(ConfigError, match="frequency_warps"):
+        PocketsphinxConfig(frequency_warps=())

@@ -158,11 +158,29 @@ class PocketsphinxConfig:
     # were then rejected; the live mean adapts from here to the real channel.
     cmn_init: str = "48.1,-1.5,0.0,6.8,-5.1,0.9,-2.4,-5.8,-3.7,-2.0,2.9,0.9,0.0"
     model_dir: str | None = None  # None: the English model in pocketsphinx's wheel
+    # Speaker frequency warps (vocal tract length normalisation; pocketsphinx's inverse_linear
+    # warp divides the frequency axis by it): the utterances are decoded at each, and the
+    # session's speaker is heard at the one whose results have so far scored best against
+    # the phone loop. 1.0 is the model's own speakers; voices with shorter vocal tracts
+    # (higher formants) score better above 1. Measured clean on benchmarks/speech.py's
+    # corpus, exact at 1.0 / 1.1 / 1.2: en-us 88 / 91 / 86 %, en-us+m3 88 / 87 / 81 %,
+    # en-us+f3 73 / 78 / 79 %, en-us+f4 46 / 54 / 68 %, en-gb 71 / 76 / 69 %, flite slt
+    # 94 / 96 / 96 %; the mean score picked the best warp of every voice.
+    frequency_warps: tuple[float, ...] = (1.0, 1.1, 1.2)
+    # Memory of the speaker estimate: an exponential mean over about this many utterances.
+    warp_memory: int = 20
 
     def __post_init__(self) -> None:
         for name in ("beam", "word_beam", "word_insertion_penalty"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"pocketsphinx `{name}` must be in (0, 1)")
+        warps = self.frequency_warps
+        if not warps or len(set(warps)) != len(warps) or not all(
+                isinstance(w, (int, float)) and 0.7 <= w <= 1.5 for w in warps):
+            raise ConfigError(f"pocketsphinx `frequency_warps` must be distinct values in "
+                              f"[0.7, 1.5], got {warps}")
+        if self.warp_memory < 1:
+            raise ConfigError(f"pocketsphinx `warp_memory` must be >= 1, got {self.warp_memory}")
         if self.llr_scale <= 0.0:
             raise ConfigError("pocketsphinx `llr_scale` must be > 0")
         if not 0.0 <= self.reject_below <= 1.0:
@@ -178,8 +196,56 @@ def _pocketsphinx() -> Any:
     return pocketsphinx
 
 
+class _Pass:
+    """The grammar search and the phone loop at one frequency warp."""
+
+    def __init__(self, ps: Any, cfg: PocketsphinxConfig, root: Path, warp: float) -> None:
+        common: dict[str, Any] = dict(
+            hmm=str(root / "en-us"), dict=str(root / "cmudict-en-us.dict"), lm=None,
+            samprate=SAMPLE_RATE, loglevel="FATAL", bestpath=False, cmninit=cfg.cmn_init)
+        # Always explicit, 1.0 too: pocketsphinx keeps the last warp in a process-wide
+        # static and skips a string equal to it, so a decoder without one, made in between,
+        # would leave the next decoder at that warp unwarped.
+        common.update(warp_type="inverse_linear", warp_params=f"{warp:g}")
+        self.warp = warp
+        try:
+            self.grammar = ps.Decoder(beam=cfg.beam, pbeam=cfg.beam, wbeam=cfg.word_beam,
+                                      wip=cfg.word_insertion_penalty, **common)
+            self.phones = ps.Decoder(allphone=str(root / "en-us-phone.lm.bin"), **common)
+        except (RuntimeError, ValueError) as exc:
+            raise SpeechError(f"cannot load the pocketsphinx model from {root}: {exc}") from exc
+        jsgf = _speech_jsgf()
+        unknown = missing_words(grammar_words(jsgf), self.grammar.lookup_word)
+        if unknown:
+            raise SpeechError(f"words of the grammar missing from the dictionary: {unknown}")
+        for word, phones in PRONUNCIATIONS:
+            self.grammar.add_word(word, phones, False)
+        self.grammar.add_jsgf_string("commands", jsgf)
+        self.grammar.activate_search("commands")
+        self.cmn = (self.grammar.get_cmn(), self.phones.get_cmn())
+
+    def reset(self) -> None:
+        self.grammar.set_cmn(self.cmn[0])
+        self.phones.set_cmn(self.cmn[1])
+
+    def start(self, was_open: bool) -> None:
+        if was_open:
+            self.end()
+        self.grammar.start_utt()
+        self.phones.start_utt()
+
+    def feed(self, data: bytes) -> None:
+        self.grammar.process_raw(data)
+        self.phones.process_raw(data)
+
+    def end(self) -> None:
+        self.grammar.end_utt()
+        self.phones.end_utt()
+
+
 class PocketsphinxRecogniser:
-    """pocketsphinx with the command grammar, plus a phone-loop pass for the confidence."""
+    """pocketsphinx with the command grammar, plus a phone-loop pass for the confidence,
+    at each of the config's frequency warps; the session's speaker picks the warp."""
 
     name = "pocketsphinx"
 
@@ -187,25 +253,11 @@ class PocketsphinxRecogniser:
         ps = _pocketsphinx()
         self.cfg = cfg = config or PocketsphinxConfig()
         root = Path(cfg.model_dir) if cfg.model_dir else Path(ps.get_model_path()) / "en-us"
-        common: dict[str, Any] = dict(
-            hmm=str(root / "en-us"), dict=str(root / "cmudict-en-us.dict"), lm=None,
-            samprate=SAMPLE_RATE, loglevel="FATAL", bestpath=False, cmninit=cfg.cmn_init)
-        try:
-            self._grammar = ps.Decoder(beam=cfg.beam, pbeam=cfg.beam, wbeam=cfg.word_beam,
-                                       wip=cfg.word_insertion_penalty, **common)
-            self._phones = ps.Decoder(allphone=str(root / "en-us-phone.lm.bin"), **common)
-        except (RuntimeError, ValueError) as exc:
-            raise SpeechError(f"cannot load the pocketsphinx model from {root}: {exc}") from exc
-        jsgf = _speech_jsgf()
-        unknown = missing_words(grammar_words(jsgf), self._grammar.lookup_word)
-        if unknown:
-            raise SpeechError(f"words of the grammar missing from the dictionary: {unknown}")
-        for word, phones in PRONUNCIATIONS:
-            self._grammar.add_word(word, phones, False)
-        self._grammar.add_jsgf_string("commands", jsgf)
-        self._grammar.activate_search("commands")
-        self._lw = float(self._grammar.config["lw"])
-        self._cmn = (self._grammar.get_cmn(), self._phones.get_cmn())
+        self._passes = [_Pass(ps, cfg, root, w) for w in cfg.frequency_warps]
+        self._lw = float(self._passes[0].grammar.config["lw"])
+        # Per warp, the mean log-odds of the confidence of the session's utterances.
+        self._warp_scores = np.zeros(len(self._passes))
+        self._utterances = 0
         self._vad = ps.Vad(ps.Vad.STRICT, SAMPLE_RATE, 0.03)
         self._vad_frame = self._vad.frame_bytes // 2
         self._voiced: list[bool] = []  # per 30 ms frame of the utterance
@@ -214,18 +266,23 @@ class PocketsphinxRecogniser:
         self._work_s = 0.0
         self._open = False
 
+    @property
+    def warp(self) -> float:
+        """The frequency warp the speaker is heard at now (ties: the first of the config's)."""
+        return self._passes[int(np.argmax(self._warp_scores))].warp
+
     def reset(self) -> None:
-        """Forget what was learned about the channel (cepstral mean): runs become repeatable."""
-        self._grammar.set_cmn(self._cmn[0])
-        self._phones.set_cmn(self._cmn[1])
+        """Forget what was learned about the channel (cepstral mean) and the speaker (warp):
+        runs become repeatable."""
+        for p in self._passes:
+            p.reset()
+        self._warp_scores[:] = 0.0
+        self._utterances = 0
 
     def start(self) -> None:
         """Begin an utterance."""
-        if self._open:
-            self._grammar.end_utt()
-            self._phones.end_utt()
-        self._grammar.start_utt()
-        self._phones.start_utt()
+        for p in self._passes:
+            p.start(self._open)
         self._samples, self._work_s, self._open = 0, 0.0, True
         self._voiced, self._rest = [], np.zeros(0, dtype=np.int16)
 
@@ -236,8 +293,8 @@ class PocketsphinxRecogniser:
         if not x.size:
             return
         data = x.tobytes()
-        self._grammar.process_raw(data)
-        self._phones.process_raw(data)
+        for p in self._passes:
+            p.feed(data)
         self._samples += x.size
         x = np.concatenate([self._rest, x])
         n = x.size // self._vad_frame * self._vad_frame
@@ -246,12 +303,12 @@ class PocketsphinxRecogniser:
         self._rest = x[n:]
         self._work_s += time.perf_counter() - t0
 
-    def _confidence(self) -> tuple[str, float]:
+    def _confidence(self, p: _Pass) -> tuple[str, float]:
         """The grammar's hypothesis and its confidence against the phone loop."""
-        hyp, phones = self._grammar.hyp(), self._phones.hyp()
+        hyp, phones = p.grammar.hyp(), p.phones.hyp()
         if hyp is None or not hyp.hypstr or phones is None:
             return "", 0.0
-        segments = list(self._grammar.seg())
+        segments = list(p.grammar.seg())
         words = [s for s in segments if not s.word.startswith(("<", "[", "("))]
         speech = sum(s.end_frame - s.start_frame + 1 for s in words)
         if hyp.score <= 0.0 or phones.score <= 0.0 or speech <= 0:
@@ -266,12 +323,12 @@ class PocketsphinxRecogniser:
         if sum(self._voiced) - sum(span) > self.cfg.max_unexplained * sum(self._voiced) + 2:
             return hyp.hypstr, 0.0
         for i, w in enumerate(words):
-            n_phones = len((self._grammar.lookup_word(w.word.split("(")[0]) or "x").split())
+            n_phones = len((p.grammar.lookup_word(w.word.split("(")[0]) or "x").split())
             longest = self.cfg.max_phone_s * n_phones + (  # the last word may be drawn out
                 self.cfg.final_lengthening_s if i == len(words) - 1 else 0.0)
             if w.end_frame - w.start_frame + 1 > 100 * longest:
                 return hyp.hypstr, 0.0
-        log = self._grammar.logmath.log  # scores come as base**score: back to the log domain
+        log = p.grammar.logmath.log  # scores come as base**score: back to the log domain
         # The search charges log(wip) * lw, shifted by 10 bits as its scores are, per word
         # and silence of the path.
         n = sum(1 for s in segments if not s.word.startswith(("(", "[")))
@@ -285,20 +342,27 @@ class PocketsphinxRecogniser:
         if not self._open:
             return None
         t0 = time.perf_counter()
-        text, confidence = self._confidence()
+        text, confidence = self._confidence(self._passes[int(np.argmax(self._warp_scores))])
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         ms = 1000 * (time.perf_counter() - t0)
         return _with_times(rec, ms, ms)
 
     def finish(self) -> Recognition:
-        """End the utterance; judge its hypothesis."""
+        """End the utterance; judge its hypothesis at the speaker's warp; update the warp."""
         t0 = time.perf_counter()
         if not self._open:
             self.start()
-        self._grammar.end_utt()
-        self._phones.end_utt()
+        for p in self._passes:
+            p.end()
         self._open = False
-        text, confidence = self._confidence()
+        readings = [self._confidence(p) for p in self._passes]
+        text, confidence = readings[int(np.argmax(self._warp_scores))]
+        # The warp is chosen on the utterances before this one, so that no single utterance
+        # is heard at whichever warp suits it best (that would favour chatter too).
+        c = np.clip([r[1] for r in readings], 1e-4, 1.0 - 1e-4)
+        self._utterances += 1
+        weight = max(1.0 / self._utterances, 1.0 / self.cfg.warp_memory)
+        self._warp_scores += weight * (np.log(c / (1.0 - c)) - self._warp_scores)
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
@@ -500,12 +564,16 @@ BACKENDS = ("pocketsphinx", "whisper", "pocketsphinx+whisper")
 
 
 def make_recogniser(backend: str = "pocketsphinx", whisper_model: str | Path | None = None,
-                    cpu_threads: int = 0) -> Recogniser:
-    """A recogniser by name (BACKENDS); whisper's model defaults to the packaged tiny.en."""
+                    cpu_threads: int = 0,
+                    frequency_warps: Sequence[float] | None = None) -> Recogniser:
+    """A recogniser by name (BACKENDS); whisper's model defaults to the packaged tiny.en;
+    `frequency_warps` are pocketsphinx's candidates (PocketsphinxConfig's by default)."""
     if backend not in BACKENDS:
         raise SpeechError(f"unknown speech backend {backend!r}; known: {', '.join(BACKENDS)}")
+    sphinx = PocketsphinxConfig() if frequency_warps is None else PocketsphinxConfig(
+        frequency_warps=tuple(frequency_warps))
     if backend == "pocketsphinx":
-        return PocketsphinxRecogniser()
+        return PocketsphinxRecogniser(sphinx)
     model = whisper_model or packaged_whisper_model()
     if model is None:
         raise MissingDependencyError(
@@ -514,4 +582,4 @@ def make_recogniser(backend: str = "pocketsphinx", whisper_model: str | Path | N
     whisper = WhisperRecogniser(WhisperConfig(str(model), cpu_threads=cpu_threads))
     if backend == "whisper":
         return whisper
-    return VerifiedRecogniser(PocketsphinxRecogniser(), whisper)
+    return VerifiedRecogniser(PocketsphinxRecogniser(sphinx), whisper)
