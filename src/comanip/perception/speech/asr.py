@@ -266,10 +266,14 @@ class PocketsphinxRecogniser:
         self._work_s = 0.0
         self._open = False
 
+    def _speaker(self) -> _Pass:
+        """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
+        return self._passes[int(np.argmax(self._warp_scores))]
+
     @property
     def warp(self) -> float:
-        """The frequency warp the speaker is heard at now (ties: the first of the config's)."""
-        return self._passes[int(np.argmax(self._warp_scores))].warp
+        """The frequency warp the speaker is heard at now."""
+        return self._speaker().warp
 
     def reset(self) -> None:
         """Forget what was learned about the channel (cepstral mean) and the speaker (warp):
@@ -342,7 +346,7 @@ class PocketsphinxRecogniser:
         if not self._open:
             return None
         t0 = time.perf_counter()
-        text, confidence = self._confidence(self._passes[int(np.argmax(self._warp_scores))])
+        text, confidence = self._confidence(self._speaker())
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         ms = 1000 * (time.perf_counter() - t0)
         return _with_times(rec, ms, ms)
@@ -356,7 +360,7 @@ class PocketsphinxRecogniser:
             p.end()
         self._open = False
         readings = [self._confidence(p) for p in self._passes]
-        text, confidence = readings[int(np.argmax(self._warp_scores))]
+        text, confidence = readings[self._passes.index(self._speaker())]
         # The warp is chosen on the utterances before this one, so that no single utterance
         # is heard at whichever warp suits it best (that would favour chatter too).
         c = np.clip([r[1] for r in readings], 1e-4, 1.0 - 1e-4)
