@@ -9,7 +9,7 @@ through the endpointer and the recogniser as a microphone would deliver it. Also
 
     .venv/bin/python benchmarks/speech.py [--quick] [--jobs N]
         [--backend pocketsphinx|whisper|pocketsphinx+whisper] [--whisper-model DIR]
-        [--warp W [W ...]]
+        [--warp W [W ...]] [--noise-suppression LEVEL]
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ from comanip.perception.speech.asr import (
     make_recogniser,
 )
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
+from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
 from comanip.perception.speech.gate import GateConfig, moves_robot
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
@@ -85,9 +86,14 @@ def commands(quick: bool) -> list[str]:
 
 
 def _hear(recogniser: Recogniser, clip: Samples, early_s: float | None,
-          commit_s: float | None) -> list[Heard]:
-    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s, early_commit_s=commit_s)
+          commit_s: float | None, suppressor: NoiseSuppressor | None) -> list[Heard]:
+    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s, early_commit_s=commit_s,
+                              suppression=suppressor)
     return list(pipeline.run(ArraySource(clip).blocks()))
+
+
+def _suppressor(level: int) -> NoiseSuppressor | None:
+    return NoiseSuppressor(SuppressorConfig(level)) if level else None
 
 
 def _rng(*key: object) -> np.random.Generator:
@@ -95,7 +101,7 @@ def _rng(*key: object) -> np.random.Generator:
 
 
 def stop_reaction(recogniser: Recogniser, synth: Synthesiser,
-                  early_s: float | None) -> float:
+                  early_s: float | None, suppression: int) -> float:
     """End of a spoken "stop" to the moving simulated robot decelerating [s]."""
     from comanip.coordinator.console import _session
 
@@ -110,7 +116,9 @@ def stop_reaction(recogniser: Recogniser, synth: Synthesiser,
     clip = in_room(raw, _rng("stop", synth.name), lead_s=0.3, tail_s=1.0)
     t0 = loop.time
     t_end = t0 + 0.3 + speech_bounds(raw)[1]
-    pipeline, block = SpeechPipeline(recogniser, early_stop_s=early_s), 480
+    pipeline = SpeechPipeline(recogniser, early_stop_s=early_s,
+                              suppression=_suppressor(suppression))
+    block = 480
     for i in range(0, clip.size, block):
         loop.run_until(lambda i=i: loop.time >= t0 + (i + block) / 16000 - 1e-9, 1.0)
         for h in pipeline.feed(clip[i : i + block]):
@@ -127,11 +135,13 @@ def stop_reaction(recogniser: Recogniser, synth: Synthesiser,
 def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             early_s: float | None, commit_s: float | None, backend: str = "pocketsphinx",
             whisper_model: str | None = None, threads: int = 1,
-            warps: Sequence[float] | None = None
+            warps: Sequence[float] | None = None, suppression: int = SuppressorConfig().level
             ) -> tuple[dict[str, dict[str, list[float]]], list[bool], float]:
     """One voice: per condition the benchmark's lists, the clean exact list, and the time
     from a spoken "stop" to the robot decelerating. A fresh recogniser per voice, so the
-    figures do not depend on which process measured which voices before."""
+    figures do not depend on which process measured which voices before. One noise
+    suppressor per condition, as on one microphone stream: it goes on learning the noise
+    from clip to clip."""
     recogniser = make_recogniser(backend, whisper_model, threads, warps)
     confirm = GateConfig().confirm_below
     said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
@@ -142,9 +152,10 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "false_acted",
             "latency_ms",
             "end_to_result_s", "stray_stop", "early")})
+        suppressor = _suppressor(suppression)
         for text in (*phrases, *sentences):
             clip = in_room(said[text], _rng(text, synth.name, snr), snr)
-            heard = _hear(recogniser, clip, early_s, commit_s)
+            heard = _hear(recogniser, clip, early_s, commit_s, suppressor)
             accepted = [h for h in heard if not h.recognition.rejected]
             end = 0.3 + speech_bounds(said[text])[1]
             for h in heard:
@@ -175,7 +186,7 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
                 and got.confidence < confirm))
             if name == "clean":
                 clean.append(exact)
-    return rows, clean, stop_reaction(recogniser, synth, early_s)
+    return rows, clean, stop_reaction(recogniser, synth, early_s, suppression)
 
 
 def main() -> None:
@@ -198,6 +209,9 @@ def main() -> None:
     parser.add_argument("--warp", type=float, nargs="+", metavar="W",
                         help="pocketsphinx's speaker frequency warps to choose from "
                         "(default: PocketsphinxConfig's; one value fixes it)")
+    parser.add_argument("--noise-suppression", type=int, choices=range(5), metavar="LEVEL",
+                        default=SuppressorConfig().level, help="WebRTC noise suppression "
+                        f"level, 0 off (default {SuppressorConfig().level})")
     args = parser.parse_args()
     early_s, commit_s = args.early_stop_s or None, args.early_commit_s or None
     wall0 = time.perf_counter()
@@ -207,7 +221,8 @@ def main() -> None:
           f"{len(synths)} voices ({', '.join(s.name for s in synths)}) x "
           f"{len(CONDITIONS)} conditions; 'stop' acted on after {early_s} s of quiet, whole "
           f"commands after {commit_s} s; {args.backend}, frequency warps "
-          f"{args.warp or PocketsphinxConfig().frequency_warps}; "
+          f"{args.warp or PocketsphinxConfig().frequency_warps}, noise suppression "
+          f"{args.noise_suppression}; "
           f"{args.jobs} processes", flush=True)
     rows: dict[str, dict[str, list[float]]] = {}
     per_voice: dict[str, list[bool]] = {}
@@ -215,7 +230,8 @@ def main() -> None:
     threads = max(1, (os.cpu_count() or 1) // max(1, args.jobs))
     work = functools.partial(measure, phrases=phrases, sentences=sentences, early_s=early_s,
                              commit_s=commit_s, backend=args.backend,
-                             whisper_model=args.whisper_model, threads=threads, warps=args.warp)
+                             whisper_model=args.whisper_model, threads=threads, warps=args.warp,
+                             suppression=args.noise_suppression)
     with ProcessPoolExecutor(max(1, args.jobs)) as pool:
         results = pool.map(work, synths)
         for synth, (voice_rows, clean, reaction) in zip(synths, results, strict=True):

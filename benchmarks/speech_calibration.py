@@ -4,6 +4,7 @@ commands, other chatter), clean and at 20 dB SNR. Each clip is decoded once; the
 confidence is recomputed for every centre from the log-likelihood ratio.
 
     .venv/bin/python benchmarks/speech_calibration.py [--centres 8 10 12 14 16] [--warp W ...]
+        [--noise-suppression LEVEL]
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from comanip.coordinator.language import example_phrases
 from comanip.coordinator.parser import parse_command
 from comanip.perception.speech.asr import PocketsphinxConfig, PocketsphinxRecogniser, recognise
 from comanip.perception.speech.audio import in_room
+from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
 from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.tts import EspeakSynthesiser
 
@@ -47,6 +49,9 @@ def main() -> None:
     parser.add_argument("--warp", type=float, nargs="+",
                         default=PocketsphinxConfig().frequency_warps, metavar="W",
                         help="pocketsphinx's speaker frequency warps to choose from")
+    parser.add_argument("--noise-suppression", type=int, choices=range(5), metavar="LEVEL",
+                        default=SuppressorConfig().level, help="WebRTC noise suppression "
+                        f"level, 0 off (default {SuppressorConfig().level})")
     args = parser.parse_args()
     wall0 = time.perf_counter()
     base = PocketsphinxConfig(reject_below=0.0, frequency_warps=tuple(args.warp))
@@ -57,9 +62,13 @@ def main() -> None:
         synth = EspeakSynthesiser(voice, rate)
         recogniser = PocketsphinxRecogniser(base)  # a new speaker: a new session
         for condition, snr in (("clean", None), ("20 dB", 20.0)):
+            # One microphone stream per voice and condition: the suppressor learns its noise.
+            level = args.noise_suppression
+            suppressor = NoiseSuppressor(SuppressorConfig(level)) if level else None
             for text in (*phrases, *CHATTER):
                 rng = np.random.default_rng(zlib.crc32(f"{text}|{voice}|{snr}".encode()))
-                rec = recognise(recogniser, in_room(synth.synthesise(text), rng, snr))
+                clip = in_room(synth.synthesise(text), rng, snr)
+                rec = recognise(recogniser, suppressor.clip(clip) if suppressor else clip)
                 meaning = interpret(rec.text) if rec.text else None
                 chatter = text in CHATTER
                 exact = not chatter and meaning is not None and (
@@ -83,7 +92,8 @@ def main() -> None:
                        for r in sel]
                 cells.append(f"{100 * np.mean(hit):.1f} %")
         print(f"| {centre:g} | " + " | ".join(cells) + " |")
-    print(f"\n{len(rows)} clips at frequency warps {tuple(args.warp)}; the default centre is "
+    print(f"\n{len(rows)} clips at frequency warps {tuple(args.warp)}, noise suppression "
+          f"{args.noise_suppression}; the default centre is "
           f"{PocketsphinxConfig().llr_center:g}; "
           f"wall time {time.perf_counter() - wall0:.0f} s")
 

@@ -8,7 +8,11 @@ from pathlib import Path
 from typing import Any
 
 from comanip.errors import ComanipError
-from comanip.perception.speech.cli import add_backend_args, recogniser_for
+from comanip.perception.speech.cli import (
+    add_backend_args,
+    recogniser_for,
+    suppression_for,
+)
 from comanip.transport.config import DEFAULT_ENDPOINT, TransportConfig
 
 ROLES = ("perception", "coordinator", "control")
@@ -43,7 +47,7 @@ def _speech(args: argparse.Namespace) -> dict[str, Any] | None:
     from comanip.perception.speech.gate import GateConfig
     from comanip.perception.speech.pipeline import SpeechPipeline
 
-    return {"pipeline": SpeechPipeline(recogniser_for(args)),
+    return {"pipeline": SpeechPipeline(recogniser_for(args), suppression=suppression_for(args)),
             "gate": GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word),
             "audio": read_wav(args.audio) if args.audio else None,
             "mic": MicrophoneSource(args.device) if args.mic else None}

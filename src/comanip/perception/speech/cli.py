@@ -20,6 +20,13 @@ def recogniser_for(args: argparse.Namespace) -> Any:
     return make_recogniser(args.backend, args.whisper_model, frequency_warps=args.warp)
 
 
+def suppression_for(args: argparse.Namespace) -> Any:
+    """The noise suppression that --noise-suppression names (None: off)."""
+    from comanip.perception.speech.denoise import SuppressorConfig
+
+    return SuppressorConfig(args.noise_suppression) if args.noise_suppression else None
+
+
 def _line(path: str, rec: Any, as_json: bool) -> str:
     if as_json:
         return json.dumps(rec.to_json())
@@ -34,6 +41,7 @@ def _recognize(args: argparse.Namespace) -> int:
     """Handler of `speech recognize`: exit 0 when a command was accepted (always for --file)."""
     from comanip.perception.speech.asr import recognise
     from comanip.perception.speech.audio import read_wav
+    from comanip.perception.speech.denoise import NoiseSuppressor
 
     try:
         if args.file is not None:
@@ -41,10 +49,15 @@ def _recognize(args: argparse.Namespace) -> int:
             paths = [p.strip() for p in text.splitlines() if p.strip()]
         else:
             paths = [args.wav]
-        recogniser = recogniser_for(args)
+        recogniser, suppression = recogniser_for(args), suppression_for(args)
         rejected = False
         for path in paths:
-            rec = recognise(recogniser, read_wav(path))
+            samples = read_wav(path)
+            if suppression is not None:  # each file is a stream of its own, heard whole:
+                suppressor = NoiseSuppressor(suppression)  # first learn its noise
+                suppressor.clip(samples)
+                samples = suppressor.clip(samples)
+            rec = recognise(recogniser, samples)
             rejected = rec.rejected
             print(_line(path, rec, args.json), flush=True)
     except (ComanipError, OSError) as exc:
@@ -89,7 +102,7 @@ def _listen(args: argparse.Namespace) -> int:
         mic = MicrophoneSource(args.device)
         gate_cfg = GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word,
                               push_to_talk=args.push_to_talk)
-        pipeline = SpeechPipeline(recogniser_for(args))
+        pipeline = SpeechPipeline(recogniser_for(args), suppression=suppression_for(args))
         player, where = default_player(args.replies_wav)
         tts = TtsNode(synthesiser(args.voice), player)
     except ComanipError as exc:
@@ -132,8 +145,9 @@ def _talk_key(gate: Any) -> None:
 
 
 def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """--backend, --whisper-model and --warp."""
+    """--backend, --whisper-model, --warp and --noise-suppression."""
     from comanip.perception.speech.asr import BACKENDS, PocketsphinxConfig
+    from comanip.perception.speech.denoise import SuppressorConfig
 
     p.add_argument("--backend", choices=BACKENDS, default="pocketsphinx",
                    help="pocketsphinx (default); whisper; pocketsphinx+whisper: whisper hears "
@@ -145,6 +159,10 @@ def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
                    help="pocketsphinx's speaker frequency warps to choose from (default "
                    f"{' '.join(f'{w:g}' for w in PocketsphinxConfig().frequency_warps)}: the "
                    "speaker's is picked as they speak; one value fixes it)")
+    p.add_argument("--noise-suppression", type=int, choices=range(5), metavar="LEVEL",
+                   default=SuppressorConfig().level,
+                   help="WebRTC noise suppression in front of the recogniser: 1-4 (low to "
+                   f"very high), 0 off (default {SuppressorConfig().level})")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

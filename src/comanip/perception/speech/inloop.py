@@ -29,6 +29,7 @@ from comanip.perception.speech.audio import (
     in_room,
     speech_bounds,
 )
+from comanip.perception.speech.denoise import NoiseSuppressor
 from comanip.perception.speech.gate import Action, CommandGate, GateConfig
 from comanip.perception.speech.grammar import ANSWERS
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
@@ -79,13 +80,17 @@ class Mouth:
         self.recogniser.reset()  # repeatable per trial, whatever this process decoded before
         self.synth = synth or synthesiser(config.voice)
         self.lead_s = 0.3
+        # The robot's microphone is one stream: its suppressor learns the room's noise from
+        # utterance to utterance.
+        self.suppressor = NoiseSuppressor()
 
     def say(self, text: str) -> Said:
         """Speak text into a fresh stream and listen to it."""
         speech = self.synth.synthesise(text)
         start, end = speech_bounds(speech)
         clip = in_room(speech, self.rng, self.cfg.snr_db, lead_s=self.lead_s, tail_s=0.8)
-        pipeline = SpeechPipeline(self.recogniser, UtteranceSplitter())
+        pipeline = SpeechPipeline(self.recogniser, UtteranceSplitter(),
+                                  suppression=self.suppressor)
         heard = tuple(pipeline.run(ArraySource(clip).blocks()))
         return Said(text, heard, self.lead_s + start, self.lead_s + end)
 

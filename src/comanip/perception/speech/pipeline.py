@@ -1,4 +1,5 @@
-"""Audio stream -> endpointer -> streaming recogniser -> what was heard, and when.
+"""Audio stream -> noise suppressor -> endpointer -> streaming recogniser -> what was heard,
+and when.
 
 The recogniser is fed while the person speaks, so when the endpointer closes an utterance
 only the end of decoding is left. Two kinds of result do not wait for the endpointer's
@@ -31,6 +32,9 @@ from comanip.perception.speech.audio import (
     UtteranceSplitter,
     frame_powers,
 )
+from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
+
+DEFAULT_SUPPRESSION = SuppressorConfig()
 
 
 @dataclass(frozen=True)
@@ -110,8 +114,14 @@ class SpeechPipeline:
     def __init__(self, recogniser: Recogniser, splitter: UtteranceSplitter | None = None,
                  early_stop_s: float | None = EARLY_STOP_S,
                  early_commit_s: float | None = EARLY_COMMIT_S,
-                 early_commit_confidence: float = EARLY_COMMIT_CONFIDENCE) -> None:
+                 early_commit_confidence: float = EARLY_COMMIT_CONFIDENCE,
+                 suppression: SuppressorConfig | NoiseSuppressor | None = DEFAULT_SUPPRESSION
+                 ) -> None:
+        """suppression: a config makes this stream its own suppressor; a suppressor is one
+        that goes on from an earlier pipeline (the same microphone); None turns it off."""
         self.recogniser = recogniser
+        self.suppressor = (NoiseSuppressor(suppression)
+                           if isinstance(suppression, SuppressorConfig) else suppression)
         self.splitter = splitter or UtteranceSplitter()
         self.early_stop_s, self.early_commit_s = early_stop_s, early_commit_s
         self.early_commit_confidence = early_commit_confidence
@@ -124,11 +134,15 @@ class SpeechPipeline:
 
     def feed(self, block: ArrayLike) -> list[Heard]:
         """Audio in; what was heard in it out."""
+        if self.suppressor is not None:
+            block = self.suppressor.process(block)
         return [h for chunk in self.splitter.feed(block) if (h := self._on(chunk))]
 
     def close(self) -> list[Heard]:
         """End of stream."""
-        return [h for chunk in self.splitter.close() if (h := self._on(chunk))]
+        chunks = self.splitter.feed(self.suppressor.flush()) if self.suppressor else []
+        chunks += self.splitter.close()
+        return [h for chunk in chunks if (h := self._on(chunk))]
 
     def run(self, blocks: Iterable[Samples]) -> Iterator[Heard]:
         """Everything heard in a stream."""
