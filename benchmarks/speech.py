@@ -37,7 +37,7 @@ from comanip.perception.speech.asr import (
     make_recogniser,
 )
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
-from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
+from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
 from comanip.perception.speech.gate import GateConfig, moves_robot
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
@@ -92,10 +92,6 @@ def _hear(recogniser: Recogniser, clip: Samples, early_s: float | None,
     return list(pipeline.run(ArraySource(clip).blocks()))
 
 
-def _suppressor(level: int) -> NoiseSuppressor | None:
-    return NoiseSuppressor(SuppressorConfig(level)) if level else None
-
-
 def _rng(*key: object) -> np.random.Generator:
     return np.random.default_rng(zlib.crc32(repr(key).encode()))
 
@@ -117,7 +113,7 @@ def stop_reaction(recogniser: Recogniser, synth: Synthesiser,
     t0 = loop.time
     t_end = t0 + 0.3 + speech_bounds(raw)[1]
     pipeline = SpeechPipeline(recogniser, early_stop_s=early_s,
-                              suppression=_suppressor(suppression))
+                              suppression=suppressor_at(suppression))
     block = 480
     for i in range(0, clip.size, block):
         loop.run_until(lambda i=i: loop.time >= t0 + (i + block) / 16000 - 1e-9, 1.0)
@@ -152,7 +148,7 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "false_acted",
             "latency_ms",
             "end_to_result_s", "stray_stop", "early")})
-        suppressor = _suppressor(suppression)
+        suppressor = suppressor_at(suppression)
         for text in (*phrases, *sentences):
             clip = in_room(said[text], _rng(text, synth.name, snr), snr)
             heard = _hear(recogniser, clip, early_s, commit_s, suppressor)

@@ -22,7 +22,7 @@ from comanip.coordinator.language import example_phrases
 from comanip.coordinator.parser import parse_command
 from comanip.perception.speech.asr import PocketsphinxConfig, PocketsphinxRecogniser, recognise
 from comanip.perception.speech.audio import in_room
-from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
+from comanip.perception.speech.denoise import SuppressorConfig, suppressor_at
 from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.tts import EspeakSynthesiser
 
@@ -63,8 +63,7 @@ def main() -> None:
         recogniser = PocketsphinxRecogniser(base)  # a new speaker: a new session
         for condition, snr in (("clean", None), ("20 dB", 20.0)):
             # One microphone stream per voice and condition: the suppressor learns its noise.
-            level = args.noise_suppression
-            suppressor = NoiseSuppressor(SuppressorConfig(level)) if level else None
+            suppressor = suppressor_at(args.noise_suppression)
             for text in (*phrases, *CHATTER):
                 rng = np.random.default_rng(zlib.crc32(f"{text}|{voice}|{snr}".encode()))
                 clip = in_room(synth.synthesise(text), rng, snr)

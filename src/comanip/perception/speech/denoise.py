@@ -123,3 +123,8 @@ class NoiseSuppressor:
         """A whole recording through the suppressor, its end flushed (the suppressor goes on
         learning the noise into the next one)."""
         return np.concatenate([self.process(samples), self.flush()])
+
+
+def suppressor_at(level: int) -> NoiseSuppressor | None:
+    """A suppressor at a level with the default settings; None for level 0 (off)."""
+    return NoiseSuppressor(SuppressorConfig(level)) if level else None
