@@ -9,6 +9,7 @@ from comanip.control.loop import ControlLoop
 from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.node import ControllerNode
 from comanip.core.messages import ReplyKind, WristPose
+from comanip.errors import ConfigError
 from comanip.sim.backend import SimRobot
 from comanip.sim.world import build_robot_world
 
@@ -249,6 +250,42 @@ def test_approach_lifts_over_an_obstacle() -> None:
     assert path[over, 2].min() > 0.08 + 0.12 - 0.01
     goal = np.array(node.cfg.approach_goal_m)
     assert np.linalg.norm(loop.state.tcp_position - goal) < 0.005
+
+
+def test_approach_passes_a_via_point_it_is_held_off() -> None:
+    """A taut ply holds the arm off a via point (here a 2 Nm twist): the path goes on within
+    the via tolerances; the goal alone takes the controller's own."""
+    from comanip.control.motions import quat_angle_between
+
+    goal = np.array(NodeConfig().approach_goal_m)
+    for via_angle, reaches in ((0.1, True), (0.02, False)):
+        loop, node = make_node(NodeConfig(approach_via_angle_tolerance_rad=via_angle))
+        say(loop, node, "move close to pick")
+        loop.backend.push((0.0, 0.0, 0.0), (0.0, 0.0, 2.0))
+        motions: list[tuple[object, float]] = []
+
+        def watch(s, c, motions=motions, loop=loop, node=node) -> None:
+            motion = node.manager.motion
+            if motion is None or (motions and motion is motions[-1][0]):
+                return
+            twist = (quat_angle_between(motions[-1][0].path.goal_quat, s.tcp_orientation_xyzw)
+                     if motions else 0.0)
+            motions.append((motion, twist))
+            if len(motions) == 2:  # past the via point: the pull lets go
+                loop.backend.push((0.0, 0.0, 0.0))
+
+        loop.observers.append(watch)
+        node.submit("approach")
+        done = loop.run_until(lambda node=node: not node.busy, 20.0)
+        assert done is reaches
+        if reaches:
+            assert 0.03 < motions[1][1] < 0.1  # passed twisted beyond the goal's 0.02 rad
+            assert np.linalg.norm(loop.state.tcp_position - goal) < 0.005
+            assert node.replies[-1].text == "at the placement point"
+        else:
+            assert len(motions) == 1  # waits at the via point
+    with pytest.raises(ConfigError, match="approach_via_tolerance_m"):
+        NodeConfig(approach_via_tolerance_m=0.0)
 
 
 def test_speed_and_status_and_listening() -> None:

@@ -223,6 +223,7 @@ class LinearMotion(Motion):
         *,
         limits: PathLimits = PathLimits(),
         position_tolerance_m: float = 2e-3,
+        angle_tolerance_rad: float = 0.02,
         timeout_s: float = 15.0,
     ) -> None:
         super().__init__(timeout_s)
@@ -230,6 +231,7 @@ class LinearMotion(Motion):
         self.goal_quat = None if goal_quat_xyzw is None else np.array(goal_quat_xyzw, float)
         self.limits = limits
         self.position_tolerance_m = position_tolerance_m
+        self.angle_tolerance_rad = angle_tolerance_rad
         self.setpoint = CartesianSetpoint()
         self.path: LinearPath | None = None
         self._stop: PathStop | None = None
@@ -269,7 +271,7 @@ class LinearMotion(Motion):
         if (
             error < self.position_tolerance_m
             and float(np.linalg.norm(state.jacobian[:3] @ state.dq)) < 0.005
-            and quat_angle_between(path.goal_quat, quat) < 0.02
+            and quat_angle_between(path.goal_quat, quat) < self.angle_tolerance_rad
         ):
             return self._end(MotionStatus.FINISHED, f"reached the goal ({error * 1000:.1f} mm)")
         if local > self.timeout_s:

@@ -33,6 +33,13 @@ class NodeConfig:
     workspace_max_m: tuple[float, float, float] = (0.95, 0.75, 0.9)
     move_speed_mps: float = 0.2  # the paper's stepwise moves
     approach_speed_mps: float = 0.1  # the paper's predefined trajectory
+    # The predefined path's intermediate points are passed, not placed on: within these, and
+    # at rest, the next segment starts (the goal alone takes the controller's tolerances).
+    # A taut ply can hold the arm off a via point for good: 10 mm and 0.038 rad, the joint
+    # controller's spring against 14 N of sheet over the obstacle bar (seed 130 on an
+    # AVX-512 machine, where the arithmetic differs in the last bits).
+    approach_via_tolerance_m: float = 0.02
+    approach_via_angle_tolerance_rad: float = 0.1
     move_timeout_s: float = 15.0  # the paper's Cartesian-move timeout
     speed_scales: tuple[float, ...] = (0.25, 0.5, 1.0)
     min_move_stiffness_level: float = 0.1  # a MOVE in compliance needs this much stiffness
@@ -76,6 +83,12 @@ class NodeConfig:
             value = getattr(self, f.name)
             if f.name.endswith(("_s", "_mps", "_n", "_n_per_m")) and isinstance(value, float):
                 _positive(f.name, value)
+        if not 0.0 < self.approach_via_tolerance_m <= 0.05:
+            raise ConfigError(f"approach_via_tolerance_m must be in (0, 0.05] m, got "
+                              f"{self.approach_via_tolerance_m}")
+        if not 0.0 < self.approach_via_angle_tolerance_rad <= 0.3:
+            raise ConfigError(f"approach_via_angle_tolerance_rad must be in (0, 0.3] rad, got "
+                              f"{self.approach_via_angle_tolerance_rad}")
         if not 0 < self.min_step_m < self.max_step_m:
             raise ConfigError(
                 f"`min_step_m` and `max_step_m` must satisfy 0 < min < max, got "

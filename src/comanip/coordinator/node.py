@@ -381,14 +381,17 @@ class ControllerNode:
             np.asarray(cfg.approach_goal_quat_xyzw)
         ]
         limits = self._linear_limits(cfg.approach_speed_mps)
-        tolerance = self._tolerance()
+        goal = (self._tolerance(), 0.02)
+        via = (max(goal[0], cfg.approach_via_tolerance_m), cfg.approach_via_angle_tolerance_rad)
         steps = [
             self._motion_step(
-                lambda s, p=p, q=q: LinearMotion(
-                    p, q, limits=limits, position_tolerance_m=tolerance, timeout_s=60.0
+                lambda s, p=p, q=q, tol=tol: LinearMotion(
+                    p, q, limits=limits, position_tolerance_m=tol[0],
+                    angle_tolerance_rad=tol[1], timeout_s=60.0,
                 )
             )
-            for p, q in zip(points[1:], quats, strict=True)
+            for i, (p, q) in enumerate(zip(points[1:], quats, strict=True))
+            for tol in [goal if i == len(quats) - 1 else via]
         ]
         return _Action(cmd, steps, "at the placement point")
 
