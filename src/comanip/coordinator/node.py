@@ -381,8 +381,10 @@ class ControllerNode:
             np.asarray(cfg.approach_goal_quat_xyzw)
         ]
         limits = self._linear_limits(cfg.approach_speed_mps)
+        # (position [m], angle [rad]): points on the way are passed, the goal is reached.
         goal = (self._tolerance(), 0.02)
         via = (max(goal[0], cfg.approach_via_tolerance_m), cfg.approach_via_angle_tolerance_rad)
+        tolerances = [via] * (len(points) - 2) + [goal]
         steps = [
             self._motion_step(
                 lambda s, p=p, q=q, tol=tol: LinearMotion(
@@ -390,8 +392,7 @@ class ControllerNode:
                     angle_tolerance_rad=tol[1], timeout_s=60.0,
                 )
             )
-            for i, (p, q) in enumerate(zip(points[1:], quats, strict=True))
-            for tol in [goal if i == len(quats) - 1 else via]
+            for p, q, tol in zip(points[1:], quats, tolerances, strict=True)
         ]
         return _Action(cmd, steps, "at the placement point")
 

@@ -140,7 +140,8 @@ class SpeechPipeline:
 
     def close(self) -> list[Heard]:
         """End of stream."""
-        chunks = self.splitter.feed(self.suppressor.flush()) if self.suppressor else []
+        chunks = ([] if self.suppressor is None
+                  else self.splitter.feed(self.suppressor.flush()))
         chunks += self.splitter.close()
         return [h for chunk in chunks if (h := self._on(chunk))]
 
