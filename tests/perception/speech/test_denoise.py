@@ -62,8 +62,9 @@ def test_a_quiet_room_passes_unchanged_and_noise_is_taken_out(speech) -> None:
 
 @pytest.mark.skipif(shutil.which("flite") is None, reason="flite is not installed")
 def test_suppression_hears_more_commands_in_noise() -> None:
-    """flite's slt puts most of its energy below 300 Hz, so pink noise at 20 dB under its
-    level drowns its formants: 10 of 24 commands without suppression, 18 with it."""
+    """flite's slt puts most of its energy below 300 Hz, so pink noise at 15 dB under its
+    level drowns its formants: 1 of 24 commands without suppression, 18 with it (at 20 dB:
+    17 and 21)."""
     voice = FliteSynthesiser("slt")
     phrases = ["move up", "move left twenty centimeters", "open the gripper",
                "close the gripper", "move forward", "go home", "move down five centimeters",
@@ -74,12 +75,12 @@ def test_suppression_hears_more_commands_in_noise() -> None:
         hits = 0
         for k, text in enumerate(phrases * 2):
             rng = np.random.default_rng(zlib.crc32(text.encode()) + k)
-            clip = in_room(voice.synthesise(text), rng, 20.0)
+            clip = in_room(voice.synthesise(text), rng, 15.0)
             heard = [h for h in SpeechPipeline(recogniser, suppression=suppressor).run(
                 ArraySource(clip).blocks()) if not h.recognition.rejected]
             hits += bool(heard) and heard[-1].recognition.command == parse_command(text)
         exact[on] = hits
-    assert exact[True] >= 15 and exact[True] >= exact[False] + 5, exact
+    assert exact[True] >= 15 and exact[True] >= exact[False] + 10, exact
 
 
 def test_suppressor_config_is_checked() -> None:

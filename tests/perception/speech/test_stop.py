@@ -65,3 +65,19 @@ def test_stop_is_heard_before_the_endpointer_and_once(clip, recogniser) -> None:
     *before, last = hear("stop following", SpeechPipeline.EARLY_STOP_S)
     assert last.recognition.text == "stop following"
     assert all(h.early and isinstance(h.recognition.command, StopCommand) for h in before)
+
+
+def test_a_stop_whose_reading_flickers_is_still_heard_early(speech) -> None:
+    """en-gb's "stop" at the 1.2 warp reads "follow" for the one frame at 0.06 s of quiet
+    and "stop" from the next on: it must not wait for the endpointer's window."""
+    from comanip.perception.speech.asr import PocketsphinxConfig, PocketsphinxRecogniser
+    from comanip.perception.speech.audio import ArraySource
+
+    raw = speech("stop", "en-gb", 150)
+    audio = in_room(raw, np.random.default_rng(1), lead_s=0.3, tail_s=1.0)
+    end = 0.3 + speech_bounds(raw)[1]
+    recogniser = PocketsphinxRecogniser(PocketsphinxConfig(frequency_warps=(1.2,)))
+    heard = list(SpeechPipeline(recogniser).run(ArraySource(audio).blocks()))
+    assert [h.early for h in heard] == [True], heard
+    assert isinstance(heard[0].recognition.command, StopCommand)
+    assert heard[0].decided_s - end <= 0.1

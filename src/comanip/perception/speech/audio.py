@@ -305,9 +305,14 @@ class UtteranceSplitter:
     Each utterance starts `preroll_s` before the detected start: the recogniser needs
     the quiet before the first word (and the weak onsets the detector misses); without
     it 73 % of a test set was recognised, with 0.3 s 85 %, as good as whole clips.
+    `ratio` 0.8 (8 of the window's 10 detector frames) against pocketsphinx's 0.9: a short
+    command whose weak frames suppression or noise thin out still opens an utterance
+    (benchmarks/speech.py, exact clean / 20 / 10 dB: 84.6 / 86.2 / 68.8 % against 85.2 /
+    83.7 / 64.3 %; false accepts acted on without asking 3.6 / 3.6 / 6.1 % against 4.3 /
+    5.4 / 8.2 %; flite's slt at 20 dB: 22 of 24 commands against 18).
     """
 
-    def __init__(self, window_s: float = 0.3, ratio: float = 0.9, vad_mode: int = 3,
+    def __init__(self, window_s: float = 0.3, ratio: float = 0.8, vad_mode: int = 3,
                  preroll_s: float = 0.3) -> None:
         if not 0.0 <= preroll_s <= 0.5:
             raise AudioError(f"preroll_s must be 0..0.5 s, got {preroll_s}")

@@ -4,8 +4,8 @@ and when.
 The recogniser is fed while the person speaks, so when the endpointer closes an utterance
 only the end of decoding is left. Two kinds of result do not wait for the endpointer's
 window (0.3 s of quiet), each once the utterance has been quiet a little while:
-- "stop", after `early_stop_s` by the voice activity detector: the best whole sentence so
-  far is a confident "stop" (a wrong stop is safe; a late one is not). Decoding goes on;
+- "stop", from `early_stop_s` by the voice activity detector on: the best whole sentence
+  so far is a confident "stop" (a wrong stop is safe; a late one is not). Decoding goes on;
   "stop listening" still counts.
 - a whole command that nothing in the language continues ("open the gripper", "move up
   twenty centimeters", but not "move up", which may go on to a distance), heard with at
@@ -192,8 +192,11 @@ class SpeechPipeline:
             return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
         if quiet_s == 0.0:
             self._asked.clear()
-        # "stop" keeps to the detector's quiet, with which its 0.06 s was set.
-        if not self._stopped and self._due("stop", self.early_stop_s, self._quiet.by_vad):
+        # "stop" keeps to the detector's quiet, with which its 0.06 s was set, and is looked
+        # for on every frame of the pause after that: the best sentence can flicker (en-gb's
+        # "stop" read "follow" for one frame at 0.06 s, then waited 0.32 s for the endpointer).
+        if (not self._stopped and self.early_stop_s is not None
+                and self._quiet.by_vad >= self.early_stop_s - 1e-9):
             partial = self.recogniser.peek()
             if partial is not None and not partial.rejected and isinstance(
                     partial.command, StopCommand):
