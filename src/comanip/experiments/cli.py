@@ -75,7 +75,7 @@ def _experiment(args: argparse.Namespace) -> int:
     bar = tqdm(total=len(args.methods) * len(args.scenes) * args.reps, unit="trial",
                desc="experiment", file=sys.stderr)
 
-    def progress(result, done: int, total: int) -> None:  # type: ignore[no-untyped-def]
+    def progress(result, done: int, total: int) -> None:
         m = result.metrics
         bar.set_postfix_str(f"{m.method}/{m.scene}: "
                             + (f"{m.time_s:.1f} s" if m.success else "FAILED"))
@@ -106,10 +106,14 @@ def _voice(args: argparse.Namespace) -> Any:
         return None
     from comanip.perception.speech.inloop import VoiceConfig
 
-    return VoiceConfig(voice=args.voice, snr_db=args.snr)
+    return VoiceConfig(voice=args.voice, snr_db=args.snr,
+                       noise_suppression=args.noise_suppression)
 
 
 def _speech_args(p: argparse.ArgumentParser) -> None:
+    from comanip.perception.speech.denoise import SuppressorConfig
+
+    level = SuppressorConfig().level
     p.add_argument("--speech", choices=("typed", "audio"), default="typed",
                    help="typed: commands as text after a fixed delay (default); audio: "
                         "synthesised and recognised by the real recogniser")
@@ -117,6 +121,9 @@ def _speech_args(p: argparse.ArgumentParser) -> None:
                    help="audio: espeak:VOICE@WPM, flite:VOICE@WPM or piper:MODEL.onnx")
     p.add_argument("--snr", type=float, default=None, metavar="DB",
                    help="audio: noise at this signal-to-noise ratio (default: a quiet room)")
+    p.add_argument("--noise-suppression", type=int, choices=range(5), default=level,
+                   metavar="LEVEL", help="audio: the recogniser's WebRTC noise suppression, "
+                   f"1-4 (low to very high), 0 off (default {level})")
 
 
 def _ply_timestep_arg(p: argparse.ArgumentParser) -> None:

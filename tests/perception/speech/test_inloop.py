@@ -51,3 +51,23 @@ def test_what_was_not_understood_is_said_again(recogniser) -> None:
     again = audio.utter(5.0, "move up")
     assert [audio.deliver(t, p, node, lambda t, text: None) for t, p in again][-1] is None
     assert audio.summary()["speech_rejected"] == 2.0
+
+
+def test_the_operators_noise_suppression_comes_from_the_cli() -> None:
+    import pytest
+
+    from comanip.cli import build_parser
+    from comanip.errors import ConfigError
+    from comanip.experiments.cli import _voice
+    from comanip.perception.speech.inloop import Mouth
+
+    for argv, level in ((["--snr", "15"], 2), (["--noise-suppression", "0"], 0),
+                        (["--noise-suppression", "3"], 3)):
+        for command in (["trial", "--method", "voice"], ["experiment"]):
+            args = build_parser().parse_args([*command, "--speech", "audio", *argv])
+            assert _voice(args).noise_suppression == level
+    mouth = Mouth(VoiceConfig(noise_suppression=0), np.random.default_rng(0))
+    assert mouth.suppressor is None
+    assert Mouth(VoiceConfig(), np.random.default_rng(0)).suppressor.cfg.level == 2
+    with pytest.raises(ConfigError):
+        VoiceConfig(noise_suppression=5)

@@ -29,7 +29,7 @@ from comanip.perception.speech.audio import (
     in_room,
     speech_bounds,
 )
-from comanip.perception.speech.denoise import NoiseSuppressor
+from comanip.perception.speech.denoise import SuppressorConfig, suppressor_at
 from comanip.perception.speech.gate import Action, CommandGate, GateConfig
 from comanip.perception.speech.grammar import ANSWERS
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
@@ -45,8 +45,11 @@ class VoiceConfig:
     voice: str = "espeak:en-us@160"  # see tts.synthesiser
     snr_db: float | None = None  # noise at this SNR [dB] over the room's floor; None: quiet
     max_repeats: int = 2  # times a person repeats a command that was not understood
+    # The robot's WebRTC noise suppression level (the recogniser's --noise-suppression; 0 off)
+    noise_suppression: int = SuppressorConfig().level
 
     def __post_init__(self) -> None:
+        SuppressorConfig(self.noise_suppression)  # checks the level
         if self.snr_db is not None and not -10.0 <= self.snr_db <= 60.0:
             raise ConfigError(f"voice `snr_db` must be in [-10, 60] dB, got {self.snr_db}")
         if self.max_repeats < 0:
@@ -82,7 +85,7 @@ class Mouth:
         self.lead_s = 0.3
         # The robot's microphone is one stream: its suppressor learns the room's noise from
         # utterance to utterance.
-        self.suppressor = NoiseSuppressor()
+        self.suppressor = suppressor_at(config.noise_suppression)
 
     def say(self, text: str) -> Said:
         """Speak text into a fresh stream and listen to it."""
