@@ -22,7 +22,8 @@ from comanip.coordinator.language import example_phrases
 from comanip.coordinator.parser import parse_command
 from comanip.perception.speech.asr import PocketsphinxConfig, PocketsphinxRecogniser, recognise
 from comanip.perception.speech.audio import in_room
-from comanip.perception.speech.denoise import SuppressorConfig, suppressor_at
+from comanip.perception.speech.cli import add_noise_suppression_arg
+from comanip.perception.speech.denoise import suppressor_at
 from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.tts import EspeakSynthesiser
 
@@ -49,9 +50,7 @@ def main() -> None:
     parser.add_argument("--warp", type=float, nargs="+",
                         default=PocketsphinxConfig().frequency_warps, metavar="W",
                         help="pocketsphinx's speaker frequency warps to choose from")
-    parser.add_argument("--noise-suppression", type=int, choices=range(5), metavar="LEVEL",
-                        default=SuppressorConfig().level, help="WebRTC noise suppression "
-                        f"level, 0 off (default {SuppressorConfig().level})")
+    add_noise_suppression_arg(parser)
     args = parser.parse_args()
     wall0 = time.perf_counter()
     base = PocketsphinxConfig(reject_below=0.0, frequency_warps=tuple(args.warp))

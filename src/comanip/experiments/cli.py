@@ -111,9 +111,8 @@ def _voice(args: argparse.Namespace) -> Any:
 
 
 def _speech_args(p: argparse.ArgumentParser) -> None:
-    from comanip.perception.speech.denoise import SuppressorConfig
+    from comanip.perception.speech.cli import add_noise_suppression_arg
 
-    level = SuppressorConfig().level
     p.add_argument("--speech", choices=("typed", "audio"), default="typed",
                    help="typed: commands as text after a fixed delay (default); audio: "
                         "synthesised and recognised by the real recogniser")
@@ -121,9 +120,7 @@ def _speech_args(p: argparse.ArgumentParser) -> None:
                    help="audio: espeak:VOICE@WPM, flite:VOICE@WPM or piper:MODEL.onnx")
     p.add_argument("--snr", type=float, default=None, metavar="DB",
                    help="audio: noise at this signal-to-noise ratio (default: a quiet room)")
-    p.add_argument("--noise-suppression", type=int, choices=range(5), default=level,
-                   metavar="LEVEL", help="audio: the recogniser's WebRTC noise suppression, "
-                   f"1-4 (low to very high), 0 off (default {level})")
+    add_noise_suppression_arg(p, help_prefix="audio: ")
 
 
 def _ply_timestep_arg(p: argparse.ArgumentParser) -> None:

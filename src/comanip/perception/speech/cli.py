@@ -147,7 +147,6 @@ def _talk_key(gate: Any) -> None:
 def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """--backend, --whisper-model, --warp and --noise-suppression."""
     from comanip.perception.speech.asr import BACKENDS, PocketsphinxConfig
-    from comanip.perception.speech.denoise import SuppressorConfig
 
     p.add_argument("--backend", choices=BACKENDS, default="pocketsphinx",
                    help="pocketsphinx (default); whisper; pocketsphinx+whisper: whisper hears "
@@ -159,10 +158,18 @@ def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
                    help="pocketsphinx's speaker frequency warps to choose from (default "
                    f"{' '.join(f'{w:g}' for w in PocketsphinxConfig().frequency_warps)}: the "
                    "speaker's is picked as they speak; one value fixes it)")
+    add_noise_suppression_arg(p)
+
+
+def add_noise_suppression_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup,
+                              help_prefix: str = "") -> None:
+    """--noise-suppression LEVEL (see suppression_for)."""
+    from comanip.perception.speech.denoise import SuppressorConfig
+
+    level = SuppressorConfig().level
     p.add_argument("--noise-suppression", type=int, choices=range(5), metavar="LEVEL",
-                   default=SuppressorConfig().level,
-                   help="WebRTC noise suppression in front of the recogniser: 1-4 (low to "
-                   f"very high), 0 off (default {SuppressorConfig().level})")
+                   default=level, help=f"{help_prefix}WebRTC noise suppression in front of "
+                   f"the recogniser: 1-4 (low to very high), 0 off (default {level})")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -126,7 +126,7 @@ class SpeechPipeline:
         self.early_stop_s, self.early_commit_s = early_stop_s, early_commit_s
         self.early_commit_confidence = early_commit_confidence
         self._quiet = TrailingQuiet(self.splitter.frame)
-        self._asked: set[str] = set()  # early decisions already tried in this pause
+        self._commit_tried = False  # the early commit was tried in this pause
         self._stopped = False  # "stop" already reported for the open utterance
         self._committed = False  # a command was acted on; the recogniser's utterance is over
         self._rest = False  # the recogniser hears what followed a committed command
@@ -151,11 +151,12 @@ class SpeechPipeline:
             yield from self.feed(block)
         yield from self.close()
 
-    def _due(self, what: str, after_s: float | None, quiet_s: float) -> bool:
-        """Whether the pause has just grown past after_s (once per pause)."""
-        if after_s is None or quiet_s < after_s - 1e-9 or what in self._asked:
+    def _commit_due(self, quiet_s: float) -> bool:
+        """Whether the pause has just grown past early_commit_s (once per pause)."""
+        if (self.early_commit_s is None or quiet_s < self.early_commit_s - 1e-9
+                or self._commit_tried):
             return False
-        self._asked.add(what)
+        self._commit_tried = True
         return True
 
     def _restart(self) -> None:
@@ -191,20 +192,22 @@ class SpeechPipeline:
                 return None  # what trailed a command ("please", a breath) is not one
             return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
         if quiet_s == 0.0:
-            self._asked.clear()
+            self._commit_tried = False
         # "stop" keeps to the detector's quiet, with which its 0.06 s was set, and is looked
         # for on every frame of the pause after that: the best sentence can flicker (en-gb's
         # "stop" read "follow" for one frame at 0.06 s, then waited 0.32 s for the endpointer).
+        peeked, partial = False, None  # one look at the best sentence a frame
         if (not self._stopped and self.early_stop_s is not None
                 and self._quiet.by_vad >= self.early_stop_s - 1e-9):
-            partial = self.recogniser.peek()
+            peeked, partial = True, self.recogniser.peek()
             if partial is not None and not partial.rejected and isinstance(
                     partial.command, StopCommand):
                 self._stopped = True
                 return Heard(partial, chunk.start_s, chunk.at_s - self._quiet.by_vad,
                              chunk.at_s, True)
-        if self._due("commit", self.early_commit_s, quiet_s):
-            partial = self.recogniser.peek()
+        if self._commit_due(quiet_s):
+            if not peeked:
+                partial = self.recogniser.peek()
             sure = self.early_commit_confidence
             if partial is None or not final(partial, sure):
                 return None
