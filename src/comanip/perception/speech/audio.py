@@ -307,9 +307,9 @@ class UtteranceSplitter:
     it 73 % of a test set was recognised, with 0.3 s 85 %, as good as whole clips.
     `ratio` 0.8 (8 of the window's 10 detector frames) against pocketsphinx's 0.9: a short
     command whose weak frames suppression or noise thin out still opens an utterance
-    (benchmarks/speech.py, exact clean / 20 / 10 dB: 84.6 / 86.2 / 68.8 % against 85.2 /
-    83.7 / 64.3 %; false accepts acted on without asking 3.6 / 3.6 / 6.1 % against 4.3 /
-    5.4 / 8.2 %; flite's slt at 20 dB: 22 of 24 commands against 18).
+    (benchmarks/speech.py, one run: exact clean / 20 / 10 dB 84.6 / 86.2 / 68.8 % against
+    85.2 / 83.7 / 64.3 %; false accepts acted on without asking 3.6 / 3.9 / 6.4 % against
+    4.3 / 5.4 / 8.2 %; flite's slt at 20 dB: 22 of 24 commands against 18).
     """
 
     def __init__(self, window_s: float = 0.3, ratio: float = 0.8, vad_mode: int = 3,
