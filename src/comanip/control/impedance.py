@@ -152,8 +152,9 @@ class CartesianImpedanceController:
         fast = (type(position) is np.ndarray and type(orientation_xyzw) is np.ndarray
                 and type(velocity) is np.ndarray and type(q_posture) is np.ndarray
                 and type(dq_posture) is np.ndarray)
-        if fast and law.set_tracking_targets(self._state, position, orientation_xyzw,
-                                             velocity, q_posture, dq_posture):
+        # The type() checks above narrow to ndarray; mypy does not follow them.
+        if fast and law.set_tracking_targets(self._state, position, orientation_xyzw,  # type: ignore[arg-type]
+                                             velocity, q_posture, dq_posture):  # type: ignore[arg-type]
             return
         # Anything else goes through the one-by-one checks, which name what is wrong.
         law.set_tracking_targets(

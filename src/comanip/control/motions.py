@@ -159,6 +159,7 @@ class JointMotion(Motion):
     """Jerk-limited motion to a joint goal, tracked to a tolerance."""
 
     name = "move_to_joints"
+    setpoint: JointSetpoint
 
     def __init__(
         self,
@@ -215,6 +216,7 @@ class LinearMotion(Motion):
     """Straight TCP line at a given speed (the paper's stepwise moves: 0.2 m/s)."""
 
     name = "move_linear"
+    setpoint: CartesianSetpoint
 
     def __init__(
         self,

@@ -39,7 +39,7 @@ def parse_script(text: str) -> list[tuple[float, str]]:
     return sorted(entries, key=lambda e: e[0])
 
 
-def _session():  # type: ignore[no-untyped-def]
+def _session():
     from comanip.control.loop import ControlLoop
     from comanip.coordinator.node import ControllerNode
     from comanip.sim.backend import SimRobot

@@ -385,15 +385,13 @@ class ControllerNode:
         goal = (self._tolerance(), 0.02)
         via = (max(goal[0], cfg.approach_via_tolerance_m), cfg.approach_via_angle_tolerance_rad)
         tolerances = [via] * (len(points) - 2) + [goal]
-        steps = [
-            self._motion_step(
-                lambda s, p=p, q=q, tol=tol: LinearMotion(
-                    p, q, limits=limits, position_tolerance_m=tol[0],
-                    angle_tolerance_rad=tol[1], timeout_s=60.0,
-                )
-            )
-            for p, q, tol in zip(points[1:], quats, tolerances, strict=True)
-        ]
+
+        def line(p: Array, q: Array, tol: tuple[float, float]) -> _Step:
+            return self._motion_step(lambda s: LinearMotion(
+                p, q, limits=limits, position_tolerance_m=tol[0], angle_tolerance_rad=tol[1],
+                timeout_s=60.0))
+
+        steps = [line(p, q, tol) for p, q, tol in zip(points[1:], quats, tolerances, strict=True)]
         return _Action(cmd, steps, "at the placement point")
 
     def _do_GoBackCommand(self, cmd: c.GoBackCommand, state: RobotState) -> _Action:

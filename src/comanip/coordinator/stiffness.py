@@ -92,7 +92,8 @@ class ComplianceState:
             index = target.twist_index
             assert index is not None
             axes = [index]
-        changed, at_limit = [], []
+        changed: list[str] = []
+        at_limit: list[str] = []
         for i in axes:
             new = min(1.0, max(0.0, round(self.levels[i] + (STEP if more else -STEP), 10)))
             (changed if new != self.levels[i] else at_limit).append(AXES[i])

@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 import yaml
@@ -26,6 +26,9 @@ from comanip.errors import ConfigError
 from comanip.planning.cartesian_path import route_over_box
 from comanip.robot.backend import RobotState
 from comanip.sim.workcell import Workcell
+
+if TYPE_CHECKING:
+    from comanip.sim.backend import SimRobot
 
 Array = NDArray[np.float64]
 DEFAULT_OPERATOR_CONFIG = Path(__file__).resolve().parents[1] / "config" / "operator.yaml"
@@ -486,12 +489,12 @@ class PullingHands(Operator):
                 force *= self.cfg.max_push_n / norm
                 self._effort *= min(1.0, self.cfg.max_push_n / max(
                     float(np.linalg.norm(self._effort)), 1e-9))
-            self.node.loop.backend.push(force)
+            cast("SimRobot", self.node.loop.backend).push(force)  # a simulated arm
             self._pushing = True
             return
         self.set_hands(*self.hands_for(aim, reach, self.lift_for(aim)))
         if self._pushing:
-            self.node.loop.backend.push(np.zeros(3))
+            cast("SimRobot", self.node.loop.backend).push(np.zeros(3))
             self._pushing = False
 
     def decide_guide(self, t: float, state: RobotState) -> None:

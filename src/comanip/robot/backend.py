@@ -123,7 +123,10 @@ class RobotBackend(Protocol):
 
     dt: float
     tau_max: Array
-    gripper: Gripper
+
+    @property
+    def gripper(self) -> Gripper:
+        """The hand on the flange."""
 
     @property
     def time(self) -> float:

@@ -27,6 +27,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from comanip.robot import fr3
+from comanip.robot.backend import RobotState
 from comanip.sim.backend import SimRobot
 from comanip.sim.workcell import START_KEY, Workcell, set_physics_options
 
@@ -96,7 +97,7 @@ class CoupledRobot(SimRobot):
         self._ticks_left = 0
         self.data.qfrc_applied[:] = 0.0
 
-    def sense(self) -> object:
+    def sense(self) -> RobotState:
         """Step the ply world when due, then the arm world's mj_step1 and the state."""
         if self._ticks_left == 0:
             self._step_cell()
