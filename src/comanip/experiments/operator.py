@@ -445,6 +445,8 @@ class PullingHands(Operator):
         self._aim = self.goal.copy()
         self._next_look = 0.0
         self._effort = np.zeros(3)
+        # The hand that pushes acts on the simulated arm (SimRobot.push), typed once here.
+        self._arm = cast("SimRobot", self.node.loop.backend)
 
     def seen_tcp(self, state: RobotState) -> Array:
         """The gripper edge as the person sees it: a reaction time ago."""
@@ -489,12 +491,12 @@ class PullingHands(Operator):
                 force *= self.cfg.max_push_n / norm
                 self._effort *= min(1.0, self.cfg.max_push_n / max(
                     float(np.linalg.norm(self._effort)), 1e-9))
-            cast("SimRobot", self.node.loop.backend).push(force)  # a simulated arm
+            self._arm.push(force)
             self._pushing = True
             return
         self.set_hands(*self.hands_for(aim, reach, self.lift_for(aim)))
         if self._pushing:
-            cast("SimRobot", self.node.loop.backend).push(np.zeros(3))
+            self._arm.push(np.zeros(3))
             self._pushing = False
 
     def decide_guide(self, t: float, state: RobotState) -> None:

@@ -105,13 +105,9 @@ def node_config_for(cell_cfg: WorkcellConfig, operator: OperatorConfig) -> NodeC
             "obstacle_size_m": (ob.length + cell_cfg.ply.length, ob.profile, ob.profile),
             "obstacle_clearance_m": operator.obstacle_clearance_m,
         }
-    return NodeConfig(approach_goal_m=_xyz(cell_cfg.goal_position),
-                      approach_via_m=_xyz(cell_cfg.via_position), **obstacle)
-
-
-def _xyz(v: Sequence[float]) -> tuple[float, float, float]:
-    x, y, z = v
-    return (x, y, z)
+    # from_mapping already makes the config's lists the declared 3-tuples.
+    return NodeConfig(approach_goal_m=cell_cfg.goal_position,
+                      approach_via_m=cell_cfg.via_position, **obstacle)
 
 
 class _Recorder:
