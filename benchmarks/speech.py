@@ -38,7 +38,7 @@ from comanip.perception.speech.asr import (
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
 from comanip.perception.speech.cli import add_backend_args
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
-from comanip.perception.speech.gate import GateConfig, moves_robot
+from comanip.perception.speech.gate import GateConfig, asks_back
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
 
@@ -170,7 +170,7 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             if text in sentences:
                 r["false_accept"].append(got is not None)
                 r["false_acted"].append(got is not None and got.command is not None and not (
-                    moves_robot(got.command) and got.confidence < confirm))
+                    asks_back(got.command) and got.confidence < confirm))
                 continue
             exact = got is not None and got.command == truth
             r["exact"].append(exact)
@@ -178,7 +178,7 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             wrong = got is not None and not exact
             r["wrong"].append(wrong)
             r["wrong_unasked"].append(wrong and not (
-                got is not None and got.command is not None and moves_robot(got.command)
+                got is not None and got.command is not None and asks_back(got.command)
                 and got.confidence < confirm))
             if name == "clean":
                 clean.append(exact)

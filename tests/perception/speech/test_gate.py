@@ -9,7 +9,13 @@ from comanip.coordinator import commands as c
 from comanip.coordinator.parser import parse_command
 from comanip.errors import ConfigError
 from comanip.perception.speech.asr import Recognition, recognise
-from comanip.perception.speech.gate import Action, CommandGate, GateConfig, moves_robot
+from comanip.perception.speech.gate import (
+    Action,
+    CommandGate,
+    GateConfig,
+    asks_back,
+    moves_robot,
+)
 
 
 def _heard(text: str, confidence: float) -> Recognition:
@@ -51,6 +57,21 @@ def test_a_repeat_confirms_no_cancels_and_a_question_expires() -> None:
     assert gate.hear(_heard("yes", 0.9), 25.5).action is Action.IGNORED  # 5.5 s > timeout
     assert log.sent == [parse_command("move up")]
     assert log.said[-2:] == ["cancelled", "did you say move up? say yes to confirm"]
+
+
+def test_a_low_confidence_gripper_command_is_asked_back() -> None:
+    """Chatter heard as "release tool" must not drop the ply: the gripper waits for a yes."""
+    log = _Log()
+    gate = log.gate(confirm_below=0.8)
+    assert gate.hear(_heard("release tool", 0.74), 0.0).action is Action.ASKED
+    assert log.sent == [] and log.said == ["did you say release tool? say yes to confirm"]
+    assert gate.hear(_heard("no", 0.9), 1.0).action is Action.CANCELLED and log.sent == []
+    assert gate.hear(_heard("close the gripper", 0.79), 2.0).action is Action.ASKED
+    assert gate.hear(_heard("close the gripper", 0.81), 3.0).action is Action.CONFIRMED
+    assert gate.hear(_heard("open the gripper", 0.81), 4.0).action is Action.SUBMITTED
+    assert log.sent == [parse_command("close the gripper"), parse_command("open the gripper")]
+    assert asks_back(parse_command("open the gripper")) and asks_back(parse_command("move up"))
+    assert not asks_back(parse_command("status")) and not asks_back(parse_command("stop"))
 
 
 def test_confident_motion_and_non_motion_go_straight_through() -> None:

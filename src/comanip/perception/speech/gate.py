@@ -2,9 +2,11 @@
 
 - "stop" is acted on at once, whatever the confidence, wake word, push-to-talk or listening
   state (stopping is always safe).
-- A motion command heard with a confidence below `confirm_below` is not sent: the robot asks
-  "did you say ...?" and sends it on "yes" / "confirm" or when the same command is said
-  again; "no" / "cancel", another command or the timeout drop it.
+- A motion or gripper command heard with a confidence below `confirm_below` is not sent:
+  the robot asks "did you say ...?" and sends it on "yes" / "confirm" or when the same
+  command is said again; "no" / "cancel", another command or the timeout drop it. The
+  gripper is asked back too: opening it mid-transport drops the ply, and chatter such as
+  "the radio is too loud" is heard as "release tool".
 - Optionally a command must begin with the wake word ("robot ...") or be said while the
   push-to-talk key is held. STOP LISTENING closes the gate to everything but "stop" and
   START LISTENING.
@@ -33,11 +35,17 @@ def moves_robot(command: c.Command) -> bool:
     return isinstance(command, _MOTIONS)
 
 
+def asks_back(command: c.Command) -> bool:
+    """Whether a command heard with a low confidence is asked back before it is sent: it
+    moves the arm, or it opens or closes the gripper (a grasp lost cannot be undone)."""
+    return moves_robot(command) or isinstance(command, c.GripperCommand)
+
+
 @dataclass(frozen=True)
 class GateConfig:
     """The gate's policy."""
 
-    confirm_below: float = 0.8  # motion commands under this confidence are asked back
+    confirm_below: float = 0.8  # motion and gripper commands under this are asked back
     confirm_timeout_s: float = 10.0  # a question not answered by then is dropped
     wake_word: bool = False  # commands must start with WAKE_WORD ("stop" never needs it)
     push_to_talk: bool = False  # commands count only while the talk key is held
@@ -115,7 +123,7 @@ class CommandGate:
         if rec.answer is not None or (self.question and command == self.question.command):
             return self._answer(rec)
         assert command is not None  # not rejected and not an answer
-        if moves_robot(command) and rec.confidence < self.cfg.confirm_below:
+        if asks_back(command) and rec.confidence < self.cfg.confirm_below:
             heard = " ".join(w for w in tokenize(rec.text) if w != WAKE_WORD)
             self.question = _Question(command, heard, t)
             self.say(f"did you say {heard}? say yes to confirm", False)
