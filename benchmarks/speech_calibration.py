@@ -4,16 +4,19 @@ commands, other chatter), clean and at 20 dB SNR. Each clip is decoded once; the
 confidence is recomputed for every centre from the log-likelihood ratio.
 
     .venv/bin/python benchmarks/speech_calibration.py [--centres 8 10 12 14 16] [--warp W ...]
-        [--noise-suppression LEVEL]
+        [--noise-suppression LEVEL] [--dither DB] [--snr DB ...] [--jobs N]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import math
+import os
 import random
 import time
 import zlib
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -43,6 +46,35 @@ CHATTER = (
 )
 
 
+def _decode_voice(voice_rate: tuple[str, int], base: PocketsphinxConfig,
+                  conditions: list[tuple[str, float | None]], suppression: int
+                  ) -> list[tuple[str, bool, bool, float | None]]:
+    """One voice, a session of its own, through every condition: a row per clip."""
+    voice, rate = voice_rate
+    synth = EspeakSynthesiser(voice, rate)
+    recogniser = PocketsphinxRecogniser(base)  # a new speaker: a new session
+    phrases = example_phrases(random.Random(11), 80)
+    rows = []
+    for condition, snr in conditions:
+        # One microphone stream per voice and condition: the suppressor learns its noise.
+        suppressor = suppressor_at(suppression)
+        for text in (*phrases, *CHATTER):
+            rng = np.random.default_rng(zlib.crc32(f"{text}|{voice}|{snr}".encode()))
+            clip = in_room(synth.synthesise(text), rng, snr)
+            rec = recognise(recogniser, suppressor.clip(clip) if suppressor else clip)
+            meaning = interpret(rec.text) if rec.text else None
+            chatter = text in CHATTER
+            exact = not chatter and meaning is not None and (
+                meaning.command == parse_command(text))
+            valid = meaning is not None and (
+                meaning.command is not None or meaning.answer is not None)
+            c = min(max(rec.confidence, 1e-300), 1 - 1e-16)
+            llr = (base.llr_center + base.llr_scale * math.log(c / (1 - c))
+                   if rec.confidence > 0.0 and valid else None)
+            rows.append((condition, chatter, exact, llr))
+    return rows
+
+
 def main() -> None:
     """Decode the calibration set; print exact commands and accepted chatter per centre."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -50,48 +82,43 @@ def main() -> None:
     parser.add_argument("--warp", type=float, nargs="+",
                         default=PocketsphinxConfig().frequency_warps, metavar="W",
                         help="pocketsphinx's speaker frequency warps to choose from")
+    parser.add_argument("--dither", type=float, metavar="DB",
+                        default=PocketsphinxConfig().dither_below_speech_db,
+                        help="the recogniser's dither, this far below the speech [dB]; 0: none")
+    parser.add_argument("--snr", type=float, nargs="*", default=[20.0], metavar="DB",
+                        help="noisy conditions besides clean (default: 20)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                        help="voices decoded in parallel processes (default: 2)")
     add_noise_suppression_arg(parser)
     args = parser.parse_args()
     wall0 = time.perf_counter()
-    base = PocketsphinxConfig(reject_below=0.0, frequency_warps=tuple(args.warp))
-    phrases = example_phrases(random.Random(11), 80)
+    base = PocketsphinxConfig(reject_below=0.0, frequency_warps=tuple(args.warp),
+                              dither_below_speech_db=args.dither or None)
+    conditions = [("clean", None), *((f"{snr:g} dB", snr) for snr in args.snr)]
     # (condition, is chatter, parses to the truth, llr or None where a hard check said 0)
     rows: list[tuple[str, bool, bool, float | None]] = []
-    for voice, rate in VOICES:
-        synth = EspeakSynthesiser(voice, rate)
-        recogniser = PocketsphinxRecogniser(base)  # a new speaker: a new session
-        for condition, snr in (("clean", None), ("20 dB", 20.0)):
-            # One microphone stream per voice and condition: the suppressor learns its noise.
-            suppressor = suppressor_at(args.noise_suppression)
-            for text in (*phrases, *CHATTER):
-                rng = np.random.default_rng(zlib.crc32(f"{text}|{voice}|{snr}".encode()))
-                clip = in_room(synth.synthesise(text), rng, snr)
-                rec = recognise(recogniser, suppressor.clip(clip) if suppressor else clip)
-                meaning = interpret(rec.text) if rec.text else None
-                chatter = text in CHATTER
-                exact = not chatter and meaning is not None and (
-                    meaning.command == parse_command(text))
-                valid = meaning is not None and (
-                    meaning.command is not None or meaning.answer is not None)
-                c = min(max(rec.confidence, 1e-300), 1 - 1e-16)
-                llr = (base.llr_center + base.llr_scale * math.log(c / (1 - c))
-                       if rec.confidence > 0.0 and valid else None)
-                rows.append((condition, chatter, exact, llr))
-        print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
-    print("\n| centre | exact, clean | exact, 20 dB | chatter accepted, clean | "
-          "chatter accepted, 20 dB |\n|---|---|---|---|---|")
+    work = functools.partial(_decode_voice, base=base, conditions=conditions,
+                             suppression=args.noise_suppression)
+    with ProcessPoolExecutor(max(1, args.jobs)) as pool:
+        for (voice, rate), voice_rows in zip(VOICES, pool.map(work, VOICES), strict=True):
+            rows += voice_rows
+            print(f"  {voice}@{rate} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
+    names = [name for name, _ in conditions]
+    print("\n| centre | " + " | ".join(f"exact, {n}" for n in names) + " | "
+          + " | ".join(f"chatter accepted, {n}" for n in names) + " |\n|---|"
+          + "---|" * (2 * len(names)))
     for centre in args.centres:
         cfg = replace(base, llr_center=centre)
         cells = []
         for chatter_column in (False, True):
-            for condition in ("clean", "20 dB"):
+            for condition in names:
                 sel = [r for r in rows if r[0] == condition and r[1] is chatter_column]
                 hit = [r[3] is not None and r[3] >= cfg.llr_center and (chatter_column or r[2])
                        for r in sel]
                 cells.append(f"{100 * np.mean(hit):.1f} %")
         print(f"| {centre:g} | " + " | ".join(cells) + " |")
     print(f"\n{len(rows)} clips at frequency warps {tuple(args.warp)}, noise suppression "
-          f"{args.noise_suppression}; the default centre is "
+          f"{args.noise_suppression}, dither {args.dither or 'none'}; the default centre is "
           f"{PocketsphinxConfig().llr_center:g}; "
           f"wall time {time.perf_counter() - wall0:.0f} s")
 

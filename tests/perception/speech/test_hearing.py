@@ -6,6 +6,7 @@ import numpy as np
 
 from comanip.coordinator.commands import Command, MoveCommand, StopCommand
 from comanip.perception.speech.audio import SAMPLE_RATE, in_room, noise_floor, speech_bounds
+from comanip.perception.speech.gate import GateConfig
 from comanip.perception.speech.hearing import Hearing, Recording
 from comanip.perception.speech.pipeline import SpeechPipeline
 
@@ -21,8 +22,12 @@ def test_a_recording_on_the_sim_clock_submits_each_command_when_it_is_heard(
     stop_end = (in_room(move, rng).size + quiet.size) / SAMPLE_RATE + 0.3 + speech_bounds(stop)[1]
     submitted: list[tuple[float, Command]] = []
     said: list[str] = []
-    hearing = Hearing(SpeechPipeline(recogniser), lambda t, c: submitted.append((t, c)),
-                      lambda text, _urgent: said.append(text))
+    # The timing, not the thresholds: this clip's confidence, 0.82-0.87, sits on the
+    # defaults' 0.8 (early commit, confirmation) and moves with what the session-wide
+    # recogniser heard before (a fresh one read it 0.84, the same after other clips 0.87).
+    hearing = Hearing(SpeechPipeline(recogniser, early_commit_confidence=0.5),
+                      lambda t, c: submitted.append((t, c)),
+                      lambda text, _urgent: said.append(text), GateConfig(confirm_below=0.5))
     recording = Recording(audio, hearing, t0=2.0)
     t = 2.0
     while not recording.done:

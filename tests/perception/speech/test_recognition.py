@@ -161,7 +161,9 @@ def test_frequency_warp_hears_a_high_voice_better(clip) -> None:
             out.append(rec.confidence if right else 0.0)
         return out
 
-    plain, warped = make_recogniser(frequency_warps=[1.0]), make_recogniser(frequency_warps=[1.2])
+    # The warp alone (the dither also lifts this voice at 1.0: 0.16 -> 0.46 on the first).
+    plain, warped = (PocketsphinxRecogniser(PocketsphinxConfig(
+        frequency_warps=(w,), dither_below_speech_db=None)) for w in (1.0, 1.2))
     before, after = heard(plain, "en-us+f4", 140), heard(warped, "en-us+f4", 140)
     assert np.mean(after) > np.mean(before) + 0.1, (before, after)
     assert min(heard(warped, "en-us", 160)) > 0.5  # the plain voice still comes through
@@ -177,3 +179,45 @@ def test_frequency_warp_hears_a_high_voice_better(clip) -> None:
         PocketsphinxConfig(frequency_warps=(1.0, 2.0))
     with pytest.raises(ConfigError, match="frequency_warps"):
         PocketsphinxConfig(frequency_warps=())
+
+
+def test_the_dither_lifts_clean_speech_over_a_quiet_floor(clip) -> None:
+    """Over a room floor 35 dB under the speech, the model's front end takes logs of weak
+    bands far below its training data; pink noise 30 dB under the speaker's level brings
+    the right words' confidence up. The level is learned from the session's speech, not
+    from a click, and the dither repeats exactly from one run to the next."""
+    from comanip.errors import ConfigError
+    from comanip.perception.speech.asr import PocketsphinxConfig
+    from comanip.perception.speech.audio import active_power
+    from comanip.perception.speech.grammar import interpret
+
+    # Measured: 0.42 -> 0.62 mean, "go back" 0 -> 0.79, "move left" 0 -> 0.18.
+    texts = ("move forward", "open the gripper", "allow compliance x y z", "go back",
+             "move left", "approach", "follow my hand", "stop following")
+
+    def heard(recogniser: PocketsphinxRecogniser) -> list[float]:
+        out = []
+        for text in texts:
+            rec = recognise(recogniser, clip(text, "en-029", 155))
+            right = interpret(rec.text).command == parse_command(text)
+            out.append(rec.confidence if right else 0.0)
+        return out
+
+    plain = PocketsphinxRecogniser(PocketsphinxConfig(dither_below_speech_db=None))
+    dithered = PocketsphinxRecogniser(PocketsphinxConfig(dither_below_speech_db=30.0))
+    assert dithered.speech_dbfs == -26.0  # P.56's nominal level until speech is heard
+    before, after = heard(plain), heard(dithered)
+    assert np.mean(after) > np.mean(before) + 0.1, (before, after)
+    level = 10 * np.log10(active_power(clip("stop following", "en-029", 155)) / 32768.0**2)
+    assert abs(dithered.speech_dbfs - level) < 3.0, (dithered.speech_dbfs, level)
+    clicked = dithered.speech_dbfs
+    recognise(dithered, noise_floor(8000, np.random.default_rng(1), -20.0)[:480])
+    assert dithered.speech_dbfs == clicked  # 30 ms: too short to say how loud anyone is
+    dithered.reset()
+    assert dithered.speech_dbfs == -26.0
+    # The dither is the same noise every run: a second recogniser hears exactly the same.
+    # (Not after a reset: state inside pocketsphinx outlives it, with or without a dither.)
+    again = PocketsphinxRecogniser(PocketsphinxConfig(dither_below_speech_db=30.0))
+    assert heard(again) == after
+    with pytest.raises(ConfigError, match="dither_below_speech_db"):
+        PocketsphinxConfig(dither_below_speech_db=3.0)

@@ -31,7 +31,13 @@ from numpy.typing import ArrayLike
 
 from comanip.coordinator.commands import Command, StopCommand
 from comanip.errors import ConfigError, MissingDependencyError
-from comanip.perception.speech.audio import SAMPLE_RATE, Samples, SpeechError, to_int16
+from comanip.perception.speech.audio import (
+    SAMPLE_RATE,
+    Samples,
+    SpeechError,
+    pink_noise,
+    to_int16,
+)
 from comanip.perception.speech.grammar import (
     ANSWERS,
     CHATTER,
@@ -169,6 +175,17 @@ class PocketsphinxConfig:
     frequency_warps: tuple[float, ...] = (1.0, 1.1, 1.2)
     # Memory of the speaker estimate: an exponential mean over about this many utterances.
     warp_memory: int = 20
+    # Dither: pink noise this far below the speaker's speech level [dB] is mixed into what
+    # the decoder hears (not into what the voice detector hears); None: none. The model's
+    # front end subtracts an estimated noise spectrum and takes logs of mel energies: over
+    # a floor 35 dB or more below the speech, as a quiet room and a close microphone give,
+    # the log energies of weak bands and pauses sit far below anything the model was
+    # trained on, and confident words score low against the phone loop (clean speech came
+    # out worse than speech at 20 dB SNR). See benchmarks/speech_calibration.py.
+    dither_below_speech_db: float | None = 30.0
+    # The speech level until the session's first utterance is heard [dBFS]: ITU-T P.56's
+    # nominal active level; then an exponential mean (warp_memory) of the utterances'.
+    nominal_speech_dbfs: float = -26.0
 
     def __post_init__(self) -> None:
         for name in ("beam", "word_beam", "word_insertion_penalty"):
@@ -181,6 +198,13 @@ class PocketsphinxConfig:
                               f"[0.7, 1.5], got {warps}")
         if self.warp_memory < 1:
             raise ConfigError(f"pocketsphinx `warp_memory` must be >= 1, got {self.warp_memory}")
+        dither = self.dither_below_speech_db
+        if dither is not None and not 6.0 <= dither <= 60.0:
+            raise ConfigError("pocketsphinx `dither_below_speech_db` must be in [6, 60] dB or "
+                              f"None, got {self.dither_below_speech_db}")
+        if not -60.0 <= self.nominal_speech_dbfs <= 0.0:
+            raise ConfigError("pocketsphinx `nominal_speech_dbfs` must be in [-60, 0] dBFS, "
+                              f"got {self.nominal_speech_dbfs}")
         if self.llr_scale <= 0.0:
             raise ConfigError("pocketsphinx `llr_scale` must be > 0")
         if not 0.0 <= self.reject_below <= 1.0:
@@ -261,6 +285,13 @@ class PocketsphinxRecogniser:
         self._vad = ps.Vad(ps.Vad.STRICT, SAMPLE_RATE, 0.03)
         self._vad_frame = self._vad.frame_bytes // 2
         self._voiced: list[bool] = []  # per 30 ms frame of the utterance
+        self._voiced_power = 0.0  # summed over the utterance's voiced frames [int16^2]
+        # A fixed 10 s of unit pink noise, cycled: the dither costs a multiply-add per sample
+        # and repeats exactly from one run to the next.
+        self._dither = pink_noise(10 * SAMPLE_RATE, np.random.default_rng(0))
+        self._dither_at = 0
+        self._speech_db = cfg.nominal_speech_dbfs
+        self._levels = 0  # utterances whose level went into _speech_db
         self._rest = np.zeros(0, dtype=np.int16)
         self._samples = 0
         self._work_s = 0.0
@@ -282,13 +313,19 @@ class PocketsphinxRecogniser:
             p.reset()
         self._warp_scores[:] = 0.0
         self._utterances = 0
+        self._speech_db, self._levels, self._dither_at = self.cfg.nominal_speech_dbfs, 0, 0
+
+    @property
+    def speech_dbfs(self) -> float:
+        """The session's speech level as the dither is set from it [dBFS]."""
+        return self._speech_db
 
     def start(self) -> None:
         """Begin an utterance."""
         for p in self._passes:
             p.start(self._open)
         self._samples, self._work_s, self._open = 0, 0.0, True
-        self._voiced, self._rest = [], np.zeros(0, dtype=np.int16)
+        self._voiced, self._rest, self._voiced_power = [], np.zeros(0, dtype=np.int16), 0.0
 
     def feed(self, samples: Samples) -> None:
         """Decode audio of the open utterance as it arrives."""
@@ -296,16 +333,40 @@ class PocketsphinxRecogniser:
         x = to_int16(np.asarray(samples))
         if not x.size:
             return
-        data = x.tobytes()
+        data = self._dithered(x).tobytes()
         for p in self._passes:
             p.feed(data)
         self._samples += x.size
         x = np.concatenate([self._rest, x])
         n = x.size // self._vad_frame * self._vad_frame
-        self._voiced += [self._vad.is_speech(f.tobytes())
-                         for f in x[:n].reshape(-1, self._vad_frame)]
+        for f in x[:n].reshape(-1, self._vad_frame):
+            voiced = self._vad.is_speech(f.tobytes())
+            self._voiced.append(voiced)
+            if voiced:
+                self._voiced_power += float(np.mean(np.square(f, dtype=np.float64)))
         self._rest = x[n:]
         self._work_s += time.perf_counter() - t0
+
+    def _dithered(self, x: Samples) -> Samples:
+        """x with the dither added, at dither_below_speech_db under the session's speech."""
+        if self.cfg.dither_below_speech_db is None:
+            return x
+        i = self._dither_at
+        idx = np.arange(i, i + x.size) % self._dither.size
+        self._dither_at = (i + x.size) % self._dither.size
+        gain = 32768.0 * 10 ** ((self._speech_db - self.cfg.dither_below_speech_db) / 20)
+        return to_int16(x + gain * self._dither[idx])
+
+    def _learn_level(self) -> None:
+        """The finished utterance's voiced level into the session's (ten frames or more:
+        a cough or a click says little about how loud the person speaks)."""
+        n = sum(self._voiced)
+        if n < 10 or self._voiced_power <= 0.0:
+            return
+        level = 10 * math.log10(self._voiced_power / n / 32768.0**2)
+        self._levels += 1
+        weight = max(1.0 / self._levels, 1.0 / self.cfg.warp_memory)
+        self._speech_db += weight * (min(max(level, -60.0), 0.0) - self._speech_db)
 
     def _confidence(self, p: _Pass) -> tuple[str, float]:
         """The grammar's hypothesis and its confidence against the phone loop."""
@@ -367,6 +428,7 @@ class PocketsphinxRecogniser:
         self._utterances += 1
         weight = max(1.0 / self._utterances, 1.0 / self.cfg.warp_memory)
         self._warp_scores += weight * (np.log(c / (1.0 - c)) - self._warp_scores)
+        self._learn_level()
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
