@@ -147,9 +147,11 @@ class PocketsphinxConfig:
     # offsets the grammar path's fixed entry and exit costs, which otherwise sink short
     # commands. The centre was set on a calibration set that benchmarks/speech.py does not
     # use (benchmarks/speech_calibration.py): 5 other espeak-ng voices x (80 generated
-    # commands + 30 other chatter sentences), clean / at 20 dB. At 12, 83.2 / 92.5 % of the
-    # commands came out exact and 3.3 / 6.0 % of the chatter was accepted (at 10: 86.2 /
-    # 94.0 % and 6.0 / 7.3 %; at 14: 81.2 / 88.8 % and 3.3 / 5.3 %).
+    # commands + 30 other chatter sentences), clean / at 20 dB / at 10 dB. With the dither,
+    # at 12: 88.5 / 89.5 / 82.0 % of the commands came out exact and 5.3 / 7.3 / 4.0 % of
+    # the chatter was accepted (at 10: 89.8 / 90.2 / 84.0 % and 7.3 / 8.7 / 6.7 %; at 14:
+    # 87.2 / 88.5 / 79.0 % and 3.3 / 6.7 / 2.0 %; without the dither, at 12: 83.5 / 88.8 /
+    # 80.5 % and 4.0 / 7.3 / 4.0 %). The centre was set before the dither and kept.
     utterance_bonus: float = 3000.0
     llr_center: float = 12.0
     llr_scale: float = 6.0
