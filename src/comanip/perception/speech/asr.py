@@ -309,8 +309,10 @@ class PocketsphinxRecogniser:
         return self._speaker().warp
 
     def reset(self) -> None:
-        """Forget what was learned about the channel (cepstral mean) and the speaker (warp):
-        runs become repeatable."""
+        """Forget what was learned about the channel (cepstral mean), the speaker (warp) and
+        their level (dither). Not all of pocketsphinx's own state goes: a clip after a reset
+        may score a little differently from a fresh recogniser's (0.49 against 0.52), so
+        runs that must repeat exactly take a new recogniser."""
         for p in self._passes:
             p.reset()
         self._warp_scores[:] = 0.0
