@@ -355,11 +355,11 @@ class PocketsphinxRecogniser:
         """x with the dither added, at dither_below_speech_db under the session's speech."""
         if self.cfg.dither_below_speech_db is None:
             return x
-        i = self._dither_at
-        idx = np.arange(i, i + x.size) % self._dither.size
-        self._dither_at = (i + x.size) % self._dither.size
+        noise = self._dither.take(np.arange(self._dither_at, self._dither_at + x.size),
+                                  mode="wrap")
+        self._dither_at = (self._dither_at + x.size) % self._dither.size
         gain = 32768.0 * 10 ** ((self._speech_db - self.cfg.dither_below_speech_db) / 20)
-        return to_int16(x + gain * self._dither[idx])
+        return to_int16(x + gain * noise)
 
     def _learn_level(self) -> None:
         """The finished utterance's voiced level into the session's (ten frames or more:
@@ -369,8 +369,13 @@ class PocketsphinxRecogniser:
             return
         level = 10 * math.log10(self._voiced_power / n / 32768.0**2)
         self._levels += 1
-        weight = max(1.0 / self._levels, 1.0 / self.cfg.warp_memory)
-        self._speech_db += weight * (min(max(level, -60.0), 0.0) - self._speech_db)
+        self._speech_db += self._weight(self._levels) * (
+            min(max(level, -60.0), 0.0) - self._speech_db)
+
+    def _weight(self, count: int) -> float:
+        """Of the newest of `count` utterances in the session's running means: a plain mean
+        at first, then an exponential one over about warp_memory utterances."""
+        return max(1.0 / count, 1.0 / self.cfg.warp_memory)
 
     def _confidence(self, p: _Pass) -> tuple[str, float]:
         """The grammar's hypothesis and its confidence against the phone loop."""
@@ -430,8 +435,8 @@ class PocketsphinxRecogniser:
         # is heard at whichever warp suits it best (that would favour chatter too).
         c = np.clip([r[1] for r in readings], 1e-4, 1.0 - 1e-4)
         self._utterances += 1
-        weight = max(1.0 / self._utterances, 1.0 / self.cfg.warp_memory)
-        self._warp_scores += weight * (np.log(c / (1.0 - c)) - self._warp_scores)
+        self._warp_scores += self._weight(self._utterances) * (
+            np.log(c / (1.0 - c)) - self._warp_scores)
         self._learn_level()
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         latency = time.perf_counter() - t0
