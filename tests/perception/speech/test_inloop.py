@@ -71,3 +71,18 @@ def test_the_operators_noise_suppression_comes_from_the_cli() -> None:
     assert Mouth(VoiceConfig(), np.random.default_rng(0)).suppressor.cfg.level == 2
     with pytest.raises(ConfigError):
         VoiceConfig(noise_suppression=5)
+
+
+def test_a_trial_hears_the_same_whatever_the_process_heard_before() -> None:
+    # Each trial's operator gets a recogniser of its own: a process-wide one, reset per
+    # trial, kept some of pocketsphinx's state and heard a trial's first command differently
+    # after another trial had run (0.49 against 0.52).
+    def first_two(seed: int) -> list[tuple[str, float]]:
+        audio = AudioSpeech(VoiceConfig(voice="espeak:en-us+f4@170"), seed=seed)
+        said = [audio.mouth.say(text) for text in ("move twenty centimeters left", "open")]
+        return [(h.recognition.text, h.recognition.confidence) for s in said for h in s.heard]
+
+    fresh = first_two(3)
+    assert fresh and fresh[0][0] == "move twenty centimeters left"
+    first_two(4)  # another trial in this process
+    assert first_two(3) == fresh  # to the bit

@@ -12,7 +12,6 @@ repeated.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -56,12 +55,6 @@ class VoiceConfig:
             raise ConfigError(f"voice `max_repeats` must be >= 0, got {self.max_repeats}")
 
 
-@functools.cache
-def shared_recogniser() -> PocketsphinxRecogniser:
-    """One recogniser per process (loading it takes about 0.3 s)."""
-    return PocketsphinxRecogniser()
-
-
 @dataclass(frozen=True)
 class Said:
     """One utterance as audio and what the pipeline heard in it."""
@@ -79,8 +72,10 @@ class Mouth:
                  recogniser: PocketsphinxRecogniser | None = None,
                  synth: Synthesiser | None = None) -> None:
         self.cfg, self.rng = config, rng
-        self.recogniser = recogniser or shared_recogniser()
-        self.recogniser.reset()  # repeatable per trial, whatever this process decoded before
+        # A new recogniser per trial (about 0.3 s to load), not one per process reset: a
+        # reset leaves some of pocketsphinx's state, and a trial would then hear its first
+        # command differently after other trials in the same process (0.49 against 0.52).
+        self.recogniser = recogniser or PocketsphinxRecogniser()
         self.synth = synth or synthesiser(config.voice)
         self.lead_s = 0.3
         # The robot's microphone is one stream: its suppressor learns the room's noise from
