@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from comanip.coordinator.parser import parse_command
+from comanip.perception.speech.asr import PocketsphinxRecogniser
 from comanip.perception.speech.audio import (
     SAMPLE_RATE,
     ArraySource,
@@ -33,12 +35,25 @@ def _said(speech, texts: list[str], gap_s: float, rng: np.random.Generator):  # 
     return in_room(np.concatenate(parts), rng), ends
 
 
+@pytest.fixture()
+def recogniser() -> PocketsphinxRecogniser:
+    """A new session per test: what a session has heard before moves the confidence (the
+    first test's "open the gripper" reads 0.71 as a session's first utterance, 0.81 after
+    three), and the suite's shared recogniser made these tests depend on their order."""
+    return PocketsphinxRecogniser()
+
+
+# Whole commands are acted on early from this confidence here: these tests are about when
+# and what, and a new session's first commands read 0.7-0.8.
+SURE = 0.5
+
+
 def test_a_whole_command_is_acted_on_before_the_endpointer(speech, recogniser) -> None:
     rng = np.random.default_rng(1)
-    # "move up" may go on ("... twenty centimeters"); a command heard with less than the
-    # early confidence waits too (here 0.5 lets the longer move through).
-    for text, early, sure in (("open the gripper", True, 0.8), ("move up", False, 0.8),
-                              ("move up twenty centimeters", True, 0.5),
+    # "move up" may go on ("... twenty centimeters"), however sure; a command heard with
+    # less than the early confidence waits too.
+    for text, early, sure in (("open the gripper", True, SURE), ("move up", False, SURE),
+                              ("move up twenty centimeters", True, SURE),
                               ("move up twenty centimeters", False, 1.0)):
         audio, (end,) = _said(speech, [text], 0.0, rng)
         (heard,) = _hear(recogniser, audio, early_commit_confidence=sure)
@@ -53,7 +68,7 @@ def test_speech_after_an_early_command_is_heard_anew(speech, recogniser) -> None
     """Two commands 0.15 s apart are one utterance to the endpointer, two to the pipeline."""
     audio, ends = _said(speech, ["open the gripper", "close the gripper"], 0.15,
                         np.random.default_rng(2))
-    heard = _hear(recogniser, audio)
+    heard = _hear(recogniser, audio, early_commit_confidence=SURE)
     assert [h.recognition.command for h in heard] == [
         parse_command("open the gripper"), parse_command("close the gripper")]
     assert heard[0].ready_s < ends[0] + 0.15  # the first did not wait for the second
@@ -61,7 +76,7 @@ def test_speech_after_an_early_command_is_heard_anew(speech, recogniser) -> None
 
 def test_a_trailing_please_is_not_a_second_command(speech, recogniser) -> None:
     audio, _ = _said(speech, ["open the gripper", "please"], 0.1, np.random.default_rng(3))
-    heard = _hear(recogniser, audio)
+    heard = _hear(recogniser, audio, early_commit_confidence=SURE)
     assert [h.recognition.command for h in heard] == [parse_command("open the gripper")]
     assert heard[0].early  # "please" came within the endpointer's window, and was dropped
 
