@@ -181,6 +181,32 @@ def test_frequency_warp_hears_a_high_voice_better(clip) -> None:
         PocketsphinxConfig(frequency_warps=())
 
 
+def test_only_the_speakers_warp_is_decoded_to_the_end_before_the_command(clip) -> None:
+    """finish() ends the pass at the speaker's warp alone; the other warps' passes end, and
+    the session learns the warp and level, when the next utterance starts (or the session
+    is asked): the same results, with two thirds of the decoding after the decision moved
+    off the way from the end of speech to the command."""
+    recogniser = PocketsphinxRecogniser()
+    ended: list[float] = []
+    for p in recogniser._passes:
+        p.end = (lambda p=p, end=p.end: (ended.append(p.warp), end())[1])  # type: ignore
+    rec = recognise(recogniser, clip("open the gripper", "en-us", 160))
+    assert rec.text == "open the gripper" and ended == [1.0]  # the speaker's alone
+    assert recogniser._utterances == 0  # not learned yet
+    recogniser.start()
+    assert ended == [1.0, 1.1, 1.2] and recogniser._utterances == 1
+    recogniser.finish()
+    assert recogniser.warp == 1.0 and recogniser._utterances == 2  # asking settles
+
+    # The same session, heard again by a second recogniser, hears exactly the same.
+    texts = ("move forward", "close gripper", "move left", "approach")
+    first, second = PocketsphinxRecogniser(), PocketsphinxRecogniser()
+    a = [recognise(first, clip(t, "en-us+f4", 140)) for t in texts]
+    b = [recognise(second, clip(t, "en-us+f4", 140)) for t in texts]
+    assert [(r.text, r.confidence) for r in a] == [(r.text, r.confidence) for r in b]
+    assert first.warp == second.warp and first.speech_dbfs == second.speech_dbfs
+
+
 def test_the_dither_lifts_clean_speech_over_a_quiet_floor(clip) -> None:
     """Over a room floor 35 dB under the speech, the model's front end takes logs of weak
     bands far below its training data; pink noise 30 dB under the speaker's level brings

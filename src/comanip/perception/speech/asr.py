@@ -298,6 +298,9 @@ class PocketsphinxRecogniser:
         self._samples = 0
         self._work_s = 0.0
         self._open = False
+        # The pass the last utterance was judged at, while the others' ends and the session's
+        # learning from it wait for the next utterance (see finish).
+        self._unsettled: _Pass | None = None
 
     def _speaker(self) -> _Pass:
         """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
@@ -306,6 +309,7 @@ class PocketsphinxRecogniser:
     @property
     def warp(self) -> float:
         """The frequency warp the speaker is heard at now."""
+        self._settle()
         return self._speaker().warp
 
     def reset(self) -> None:
@@ -313,6 +317,7 @@ class PocketsphinxRecogniser:
         their level (dither). Not all of pocketsphinx's own state goes: a clip after a reset
         may score a little differently from a fresh recogniser's (0.49 against 0.52), so
         runs that must repeat exactly take a new recogniser."""
+        self._settle()
         for p in self._passes:
             p.reset()
         self._warp_scores[:] = 0.0
@@ -322,10 +327,12 @@ class PocketsphinxRecogniser:
     @property
     def speech_dbfs(self) -> float:
         """The session's speech level as the dither is set from it [dBFS]."""
+        self._settle()
         return self._speech_db
 
     def start(self) -> None:
         """Begin an utterance."""
+        self._settle()
         for p in self._passes:
             p.start(self._open)
         self._samples, self._work_s, self._open = 0, 0.0, True
@@ -422,25 +429,36 @@ class PocketsphinxRecogniser:
         return _with_times(rec, ms, ms)
 
     def finish(self) -> Recognition:
-        """End the utterance; judge its hypothesis at the speaker's warp; update the warp."""
+        """End the utterance and judge its hypothesis at the speaker's warp. The other warps'
+        passes are ended, and the speaker's warp and level updated, only when the session
+        next needs them (the next utterance): that is two thirds of the decoding after the
+        decision, off the way from the end of speech to the command."""
         t0 = time.perf_counter()
         if not self._open:
             self.start()
+        speaker = self._speaker()
+        speaker.end()
+        self._open, self._unsettled = False, speaker
+        text, confidence = self._confidence(speaker)
+        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
+        latency = time.perf_counter() - t0
+        return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
+
+    def _settle(self) -> None:
+        """Learn from the last utterance: end the other passes, update the warp and level."""
+        speaker, self._unsettled = self._unsettled, None
+        if speaker is None:
+            return
         for p in self._passes:
-            p.end()
-        self._open = False
-        readings = [self._confidence(p) for p in self._passes]
-        text, confidence = readings[self._passes.index(self._speaker())]
+            if p is not speaker:
+                p.end()
         # The warp is chosen on the utterances before this one, so that no single utterance
         # is heard at whichever warp suits it best (that would favour chatter too).
-        c = np.clip([r[1] for r in readings], 1e-4, 1.0 - 1e-4)
+        c = np.clip([self._confidence(p)[1] for p in self._passes], 1e-4, 1.0 - 1e-4)
         self._utterances += 1
         self._warp_scores += self._weight(self._utterances) * (
             np.log(c / (1.0 - c)) - self._warp_scores)
         self._learn_level()
-        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
-        latency = time.perf_counter() - t0
-        return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
 
 def _with_times(rec: Recognition, latency_ms: float, decode_ms: float) -> Recognition:
