@@ -75,6 +75,7 @@ class Mouth:
         # A new recogniser per trial (about 0.3 s to load), not one per process reset: a
         # reset leaves some of pocketsphinx's state, and a trial would then hear its first
         # command differently after other trials in the same process (0.49 against 0.52).
+        # A recogniser that is passed in is the caller's session and is used as it is.
         self.recogniser = recogniser or PocketsphinxRecogniser()
         self.synth = synth or synthesiser(config.voice)
         self.lead_s = 0.3
