@@ -298,9 +298,9 @@ class PocketsphinxRecogniser:
         self._samples = 0
         self._work_s = 0.0
         self._open = False
-        # The pass the last utterance was judged at, while the others' ends and the session's
-        # learning from it wait for the next utterance (see finish).
-        self._unsettled: _Pass | None = None
+        # The pass the last utterance was judged at and its confidence, while the others'
+        # ends and the session's learning from it wait for the next utterance (see finish).
+        self._unsettled: tuple[_Pass, float] | None = None
 
     def _speaker(self) -> _Pass:
         """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
@@ -438,23 +438,24 @@ class PocketsphinxRecogniser:
             self.start()
         speaker = self._speaker()
         speaker.end()
-        self._open, self._unsettled = False, speaker
         text, confidence = self._confidence(speaker)
+        self._open, self._unsettled = False, (speaker, confidence)
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
     def _settle(self) -> None:
         """Learn from the last utterance: end the other passes, update the warp and level."""
-        speaker, self._unsettled = self._unsettled, None
-        if speaker is None:
+        if self._unsettled is None:
             return
+        (speaker, heard), self._unsettled = self._unsettled, None
         for p in self._passes:
             if p is not speaker:
                 p.end()
         # The warp is chosen on the utterances before this one, so that no single utterance
         # is heard at whichever warp suits it best (that would favour chatter too).
-        c = np.clip([self._confidence(p)[1] for p in self._passes], 1e-4, 1.0 - 1e-4)
+        c = np.clip([heard if p is speaker else self._confidence(p)[1] for p in self._passes],
+                    1e-4, 1.0 - 1e-4)
         self._utterances += 1
         self._warp_scores += self._weight(self._utterances) * (
             np.log(c / (1.0 - c)) - self._warp_scores)
