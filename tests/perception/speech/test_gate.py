@@ -74,6 +74,26 @@ def test_a_low_confidence_gripper_command_is_asked_back() -> None:
     assert not asks_back(parse_command("status")) and not asks_back(parse_command("stop"))
 
 
+@pytest.mark.parametrize(("phrase", "asked"), [
+    ("go faster", True), ("go slower", False),
+    ("activate compliance controller", True), ("activate position controller", False),
+    ("allow compliance x y z", True), ("allow compliance only x", True),
+    ("disallow compliance also x", False),
+    ("resist less current", True), ("resist more current", False),
+    ("stop following", False), ("end hand guiding", False), ("status", False),
+])
+def test_what_frees_the_arm_is_asked_back_and_what_restrains_it_is_not(
+        phrase: str, asked: bool) -> None:
+    """"move down" heard as "go faster" at 0.60 must not speed the arm up unasked; a
+    slower, stiffer or holding arm is safe to act on at once, like "stop"."""
+    command = parse_command(phrase)
+    assert asks_back(command) is asked
+    log = _Log()
+    outcome = log.gate(confirm_below=0.8).hear(_heard(phrase, 0.6), 0.0)
+    assert outcome.action is (Action.ASKED if asked else Action.SUBMITTED)
+    assert log.sent == ([] if asked else [command])
+
+
 def test_confident_motion_and_non_motion_go_straight_through() -> None:
     log = _Log()
     gate = log.gate(confirm_below=0.8)

@@ -6,7 +6,10 @@
   the robot asks "did you say ...?" and sends it on "yes" / "confirm" or when the same
   command is said again; "no" / "cancel", another command or the timeout drop it. The
   gripper is asked back too: opening it mid-transport drops the ply, and chatter such as
-  "the radio is too loud" is heard as "release tool".
+  "the radio is too loud" is heard as "release tool". So is whatever gives the arm more
+  freedom (the compliance controller, a freed axis, less stiffness, more speed): "move
+  down" was heard as "move faster". What only takes freedom away (stiffer, slower, the
+  position controller, stop following) is acted on at once, as "stop" is.
 - Optionally a command must begin with the wake word ("robot ...") or be said while the
   push-to-talk key is held. STOP LISTENING closes the gate to everything but "stop" and
   START LISTENING.
@@ -35,17 +38,31 @@ def moves_robot(command: c.Command) -> bool:
     return isinstance(command, _MOTIONS)
 
 
+def frees_robot(command: c.Command) -> bool:
+    """Whether a command lets the arm yield more or move faster than before."""
+    if isinstance(command, c.ControllerCommand):
+        return command.name is c.ControllerName.COMPLIANCE
+    if isinstance(command, c.ComplianceAxisCommand):
+        return command.allow
+    if isinstance(command, c.ResistCommand):
+        return command.change is c.StiffnessChange.LESS
+    if isinstance(command, c.SpeedCommand):
+        return command.change is c.SpeedChange.FASTER
+    return isinstance(command, c.CompliancePresetCommand)
+
+
 def asks_back(command: c.Command) -> bool:
     """Whether a command heard with a low confidence is asked back before it is sent: it
-    moves the arm, or it opens or closes the gripper (a grasp lost cannot be undone)."""
-    return moves_robot(command) or isinstance(command, c.GripperCommand)
+    moves the arm, opens or closes the gripper (a grasp lost cannot be undone), or gives
+    the arm more freedom."""
+    return moves_robot(command) or isinstance(command, c.GripperCommand) or frees_robot(command)
 
 
 @dataclass(frozen=True)
 class GateConfig:
     """The gate's policy."""
 
-    confirm_below: float = 0.8  # motion and gripper commands under this are asked back
+    confirm_below: float = 0.8  # commands that asks_back() names are asked back under this
     confirm_timeout_s: float = 10.0  # a question not answered by then is dropped
     wake_word: bool = False  # commands must start with WAKE_WORD ("stop" never needs it)
     push_to_talk: bool = False  # commands count only while the talk key is held
