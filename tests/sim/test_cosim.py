@@ -84,6 +84,55 @@ def test_ply_at_2_ms_pulls_the_arm_as_one_world_does(one_world: list) -> None:
     np.testing.assert_allclose(coupled[-1][1][:3], cell.gripper_force(), atol=0.05)
 
 
+def _follow_noisy_wrist(robot: SimRobot, cell: Workcell) -> list[tuple[float, float]]:
+    """The trial's compliance controller following a still wrist seen by a noisy 30 Hz
+    camera (1 cm per axis) while the hands lift the far edge 0.25 m: (mean |F|, mean TCP
+    z) per 0.5 s."""
+    from comanip.control.loop import ControlLoop
+    from comanip.control.manager import ControllerManager
+    from comanip.coordinator.node import ControllerNode
+    from comanip.core.messages import WristPose
+    from comanip.experiments.trial import node_config_for
+
+    loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"))
+    node = ControllerNode(loop, node_config_for(cell.cfg, load_operator_config()))
+    node.holding_ply = True
+    node.submit("activate compliance controller")
+    loop.run_for(2.0)
+    node.submit("follow my hand")
+    loop.run_for(0.5)
+    assert node.wrist_following
+    wrist = loop.state.tcp_position + np.asarray(node.cfg.wrist_offset_m)
+    hands, rng = cell.hand_positions(), np.random.default_rng(0)
+    force, z, out = [], [], []
+    for i in range(3000):
+        lift = np.array([0.02, 0.0, 0.25]) * min(1.0, i / 1500)
+        cell.set_hand_positions(hands[0] + lift, hands[1] + lift)
+        if i % 33 == 0:
+            node.on_wrist_pose(WristPose(loop.state.t, wrist + rng.normal(0.0, 0.01, 3), 0.95,
+                                         0.0))
+        loop.tick()
+        force.append(float(np.linalg.norm(robot.external_wrench()[:3])))
+        z.append(float(loop.state.tcp_position[2]))
+        if i % 500 == 499:
+            out.append((float(np.mean(force)), float(np.mean(z))))
+            force, z = [], []
+    return out
+
+
+def test_compliant_following_of_a_noisy_wrist_feels_the_ply_as_one_world_does() -> None:
+    """The stiff-PD tests above, under the trial's compliant controller and camera noise:
+    the arm moves with the pull, so a coupling lag would show as force or drift."""
+    cell, _ = _cell(0.001)
+    one = _follow_noisy_wrist(SimRobot(cell.model, cell.data, keyframe=START_KEY), cell)
+    cell, spec = _cell(0.002)
+    two = _follow_noisy_wrist(CoupledRobot(spec, cell), cell)
+    for (f_a, z_a), (f_b, z_b) in zip(one, two, strict=True):
+        assert abs(f_a - f_b) < 0.04 * f_a + 0.1  # N (measured: within 2.7 %)
+        assert abs(z_a - z_b) < 7.5e-4  # m (measured: 0.3 mm; without the ply's torque, 2 mm)
+    assert max(f for f, _ in one) > 4.0  # the lifted sheet pulls
+
+
 def test_released_grip_puts_no_force_on_the_arm() -> None:
     cell, spec = _cell(0.002)
     robot = CoupledRobot(spec, cell)
