@@ -141,6 +141,20 @@ def test_grammar_vocabulary_is_plain_dictionary_words() -> None:
     assert {"millimeters", "centimeters", "meters", "hundred", "ninety", "nineteen"} <= words
 
 
+def test_spoken_metres_count_one_to_nine_typed_ones_any_number() -> None:
+    # "twenty meters" out of the grammar, so "twenty millimeters" cannot be heard as it.
+    for said in ("move up two meters", "move nine and a half meters left", "go down a meter",
+                 "move left half a meter", "move up twenty millimeters"):
+        assert in_grammar(said), said
+    for unsayable in ("move up twenty meters", "move up ten meters", "move left a hundred meters"):
+        assert not in_grammar(unsayable), unsayable
+    assert parse_command("move up twenty meters").distance_m == 20.0  # type: ignore[attr-defined]
+    assert parse_command("move up 2.5 m").distance_m == 2.5  # type: ignore[attr-defined]
+    assert parse_command("move up nine and a half meters").distance_m == 9.5  # type: ignore[attr-defined]
+    assert {"move two meters up", "move twenty millimeters up", "move twenty centimeters up"
+            } <= set(canonical_phrases())
+
+
 def test_every_canonical_phrase_is_in_the_grammar_and_parses() -> None:
     phrases = canonical_phrases()
     assert len(phrases) == len(set(phrases)) >= 100

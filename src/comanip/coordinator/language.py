@@ -166,7 +166,7 @@ def _canonical(expr: Expr, rules: Mapping[str, Rule]) -> list[str]:
         if rule.builtin is not None:
             return [rule.builtin.canonical]
         forms = [f for f in rule.forms if f.spoken]
-        forms = forms if rule.canonical_every_form else forms[:1]
+        forms = forms[: rule.canonical_forms]
         return [p for f in forms for p in _canonical(f.pattern, rules)]
     parts = [_canonical(item, rules) for item in expr.items]
     return [" ".join(w for w in combo if w) for combo in itertools.product(*parts)]
@@ -202,7 +202,7 @@ class Rule:
     name: str
     forms: tuple[Form, ...] = ()
     expected: tuple[str, ...] = ()
-    canonical_every_form: bool = True  # False: canonical phrases use only the first form
+    canonical_forms: int | None = None  # canonical phrases use the first n forms; None: all
     builtin: Builtin | None = None
 
 
@@ -253,6 +253,22 @@ NUMBER = Builtin(
     canonical="twenty",
 )
 
+
+def _read_few(tokens: Sequence[str], start: int) -> list[tuple[int, Fraction]]:
+    """One to nine in words at tokens[start:], as (end, value)."""
+    if start < len(tokens) and tokens[start] in numbers.ONES:
+        return [(start + 1, Fraction(numbers.ONES.index(tokens[start]) + 1))]
+    return []
+
+
+FEW = Builtin(
+    read=_read_few,
+    problem=lambda tokens, start: None,
+    jsgf=(("few", "<one_to_nine>"),),
+    sample=lambda rng: rng.choice(numbers.ONES),
+    canonical="two",
+)
+
 _M = Fraction(1)
 _CM = Fraction(1, 100)
 _MM = Fraction(1, 1000)
@@ -271,14 +287,16 @@ SLOT_RULES: tuple[Rule, ...] = (
     ),
     _vocabulary(
         "unit",
-        {_MM: "millimeters | millimeter", _CM: "centimeters | centimeter", _M: "meters | meter"},
-        typed={
-            _MM: "mm | millimetre | millimetres",
-            _CM: "cm | centimetre | centimetres",
-            _M: "m | metre | metres",
-        },
+        {_MM: "millimeters | millimeter", _CM: "centimeters | centimeter"},
+        typed={_MM: "mm | millimetre | millimetres", _CM: "cm | centimetre | centimetres"},
     ),
+    _vocabulary("metre", {_M: "meters | meter"}, typed={_M: "m | metre | metres"}),
     Rule("number", expected=("a number from one to nine hundred ninety nine",), builtin=NUMBER),
+    # Spoken metres count one to nine: an arm that reaches 0.86 m never moves ten metres,
+    # and while the grammar let "twenty meters" be said, "twenty millimeters" from some
+    # voices was heard as it (13 of 112 clean clips of two espeak-ng voices). Typed, any
+    # number of metres parses, and the controller node says how far it goes at most.
+    Rule("few", builtin=FEW),
     Rule(
         "distance",
         (
@@ -286,11 +304,15 @@ SLOT_RULES: tuple[Rule, ...] = (
                 "<number> [<fraction>] <unit>",
                 lambda number, unit, fraction=0: (number + fraction) * unit,
             ),
-            _form("half a <unit>", lambda unit: unit / 2),
-            _form("a <unit>", lambda unit: unit),
+            _form("<few> [<fraction>] <metre>",
+                  lambda few, metre, fraction=0: (few + fraction) * metre),
+            _form("<number> [<fraction>] <metre>",
+                  lambda number, metre, fraction=0: (number + fraction) * metre, spoken=False),
+            _form("half a (<unit> | <metre>)", lambda **unit: _only(**unit) / 2),
+            _form("a (<unit> | <metre>)", _only),
         ),
         expected=("a distance such as twenty centimeters",),
-        canonical_every_form=False,
+        canonical_forms=2,
     ),
     Rule("fraction", (_form("and a half", _const(Fraction(1, 2))),)),
     _vocabulary(
