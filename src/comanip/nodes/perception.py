@@ -37,6 +37,9 @@ if TYPE_CHECKING:
 class PerceptionNode:
     """Scripted or typed commands out, replies in (see the module docstring)."""
 
+    # How long a coordinator's token may be gone before its shutdown arrives [s].
+    LOST_GRACE_S = 1.0
+
     def __init__(self, bus: ZenohBus, script: list[tuple[float, str]], clock: str = "sim",
                  name: str = "perception", say: Callable[[str], None] | None = None,
                  recording: Recording | None = None) -> None:
@@ -94,7 +97,8 @@ class PerceptionNode:
     def _on_lost(self, role: str) -> None:
         if role == "coordinator" and self.shutdown is None:
             self.coordinator_lost = True
-            print("comanip node perception: lost the coordinator", file=sys.stderr)
+            if self.clock == "wall":
+                print("comanip node perception: lost the coordinator", file=sys.stderr)
 
     def run(self, typed: queue.Queue[str | None] | None = None,
             heard: queue.Queue[Any] | None = None, hearing: Hearing | None = None) -> int:
@@ -111,6 +115,11 @@ class PerceptionNode:
             if self.clock == "wall" and self.sight is not None:
                 self.sight.drain()
             if self.coordinator_lost and self.clock == "sim":
+                # The shutdown a finishing coordinator sends just before it closes can come
+                # after the end of its token (two zenoh callbacks) on a loaded machine.
+                if self.bus.wait_until(lambda: self.shutdown is not None, self.LOST_GRACE_S):
+                    return 0
+                print("comanip node perception: lost the coordinator", file=sys.stderr)
                 return 3
             if self.clock == "wall":
                 self._publish_until(time.monotonic() - start)
