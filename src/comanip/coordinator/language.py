@@ -294,7 +294,7 @@ SLOT_RULES: tuple[Rule, ...] = (
     Rule("number", expected=("a number from one to nine hundred ninety nine",), builtin=NUMBER),
     # Spoken metres count one to nine: an arm that reaches 0.86 m never moves ten metres,
     # and while the grammar let "twenty meters" be said, "twenty millimeters" from some
-    # voices was heard as it (13 of 112 clean clips of two espeak-ng voices). Typed, any
+    # voices was heard as it (16 of 224 clean clips of two espeak-ng voices). Typed, any
     # number of metres parses, and the controller node says how far it goes at most.
     Rule("few", builtin=FEW),
     Rule(
