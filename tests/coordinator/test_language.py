@@ -13,7 +13,7 @@ from fractions import Fraction
 import pytest
 
 from comanip.coordinator import numbers
-from comanip.coordinator.commands import COMMAND_TYPES, Command
+from comanip.coordinator.commands import COMMAND_TYPES, Command, Direction, MoveCommand
 from comanip.coordinator.language import (
     RULES,
     GrammarError,
@@ -148,9 +148,9 @@ def test_spoken_metres_count_one_to_nine_typed_ones_any_number() -> None:
         assert in_grammar(said), said
     for unsayable in ("move up twenty meters", "move up ten meters", "move left a hundred meters"):
         assert not in_grammar(unsayable), unsayable
-    assert parse_command("move up twenty meters").distance_m == 20.0  # type: ignore[attr-defined]
-    assert parse_command("move up 2.5 m").distance_m == 2.5  # type: ignore[attr-defined]
-    assert parse_command("move up nine and a half meters").distance_m == 9.5  # type: ignore[attr-defined]
+    for typed, metres in (("move up twenty meters", 20.0), ("move up 2.5 m", 2.5),
+                          ("move up nine and a half meters", 9.5)):
+        assert parse_command(typed) == MoveCommand(Direction.UP, metres), typed
     assert {"move two meters up", "move twenty millimeters up", "move twenty centimeters up"
             } <= set(canonical_phrases())
 

@@ -97,8 +97,8 @@ class PerceptionNode:
     def _on_lost(self, role: str) -> None:
         if role == "coordinator" and self.shutdown is None:
             self.coordinator_lost = True
-            if self.clock == "wall":
-                print("comanip node perception: lost the coordinator", file=sys.stderr)
+            if self.clock == "wall":  # the simulated clock's run() says it, after the grace
+                _say_lost()
 
     def run(self, typed: queue.Queue[str | None] | None = None,
             heard: queue.Queue[Any] | None = None, hearing: Hearing | None = None) -> int:
@@ -119,7 +119,7 @@ class PerceptionNode:
                 # after the end of its token (two zenoh callbacks) on a loaded machine.
                 if self.bus.wait_until(lambda: self.shutdown is not None, self.LOST_GRACE_S):
                     return 0
-                print("comanip node perception: lost the coordinator", file=sys.stderr)
+                _say_lost()
                 return 3
             if self.clock == "wall":
                 self._publish_until(time.monotonic() - start)
@@ -131,6 +131,10 @@ class PerceptionNode:
             while heard is not None and hearing is not None and not heard.empty():
                 hearing.hear(heard.get(), time.monotonic() - start)
         return 0
+
+
+def _say_lost() -> None:
+    print("comanip node perception: lost the coordinator", file=sys.stderr)
 
 
 def stdin_lines() -> queue.Queue[str | None]:
