@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -153,7 +154,7 @@ def test_ply_timestep_must_be_a_whole_multiple_and_excludes_arm_contacts() -> No
 
 
 @pytest.mark.slow
-def test_a_coupled_wrist_trial_settles_like_one_world_and_faster() -> None:
+def test_a_coupled_wrist_trial_settles_like_one_world() -> None:
     # The wrist trial is the one whose sheet buckled under a 2.5-step hold at 2 ms.
     short = dataclasses.replace(load_operator_config(), time_limit_s=60.0)
     results = {}
@@ -165,7 +166,32 @@ def test_a_coupled_wrist_trial_settles_like_one_world_and_faster() -> None:
     assert one.metrics.success and two.metrics.success
     assert abs(one.metrics.time_s - two.metrics.time_s) < 0.5
     assert abs(one.metrics.path_m - two.metrics.path_m) < 0.05
-    assert two.stepping_real_time_factor > 1.2 * one.stepping_real_time_factor
+
+
+def _cpu_s_per_block(robot: SimRobot, ticks: int = 200) -> float:
+    """CPU seconds for `ticks` joint-PD ticks at the robot's current pose."""
+    q0 = robot.state.q.copy()
+    t0 = time.process_time()
+    for _ in range(ticks):
+        s = robot.sense()
+        robot.actuate(KP * (q0 - s.q) - KD * s.dq)
+    return time.process_time() - t0
+
+
+def test_the_coupling_steps_the_scene_faster_than_one_world() -> None:
+    """Why co-simulation exists. Blocks of the two alternate and each keeps its fastest, so a
+    busy neighbour slows both alike; comparing two whole trials' wall times, one after the
+    other, failed CI at 1.20x (0.99 against 0.82x real time)."""
+    cell, _ = _cell(0.001)
+    one = SimRobot(cell.model, cell.data, keyframe=START_KEY)
+    cell, spec = _cell(0.002)
+    two = CoupledRobot(spec, cell)
+    blocks: dict[SimRobot, list[float]] = {one: [], two: []}
+    for _ in range(6):
+        for robot, times in blocks.items():
+            times.append(_cpu_s_per_block(robot))
+    ratio = min(blocks[one]) / min(blocks[two])
+    assert ratio > 1.3  # measured 1.57-1.69 (0.49-0.55 against 0.31-0.32 ms a tick)
 
 
 def test_holds_span_at_least_five_ply_steps() -> None:
