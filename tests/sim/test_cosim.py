@@ -169,7 +169,8 @@ def test_a_coupled_wrist_trial_settles_like_one_world() -> None:
 
 
 def _cpu_s_per_block(robot: SimRobot, ticks: int = 200) -> float:
-    """CPU seconds for `ticks` joint-PD ticks at the robot's current pose."""
+    """CPU seconds of the whole process (a stepping thread would count) for `ticks` joint-PD
+    ticks at the robot's current pose."""
     q0 = robot.state.q.copy()
     t0 = time.process_time()
     for _ in range(ticks):
