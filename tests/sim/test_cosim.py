@@ -11,6 +11,7 @@ import pytest
 from comanip.errors import ConfigError
 from comanip.experiments.operator import load_operator_config
 from comanip.experiments.trial import run_trial
+from comanip.robot.backend import RobotState
 from comanip.sim.backend import SimRobot
 from comanip.sim.cosim import CoupledRobot, robot_for
 from comanip.sim.workcell import (
@@ -33,6 +34,13 @@ def _cell(ply_timestep: float, scene: str = "no_obstacle") -> tuple[Workcell, ob
     return Workcell.build(cfg, spec), spec
 
 
+def _joint_pd_tick(robot: SimRobot, q0: np.ndarray) -> RobotState:
+    """One tick of a joint PD holding q0; the state it sensed."""
+    s = robot.sense()
+    robot.actuate(KP * (q0 - s.q) - KD * s.dq)
+    return s
+
+
 def _hold(robot: SimRobot, cell: Workcell, ticks: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """Joint PD at the start pose while the hands lift the far edge 0.2 m; (TCP, wrench)
     every 100 ticks."""
@@ -40,11 +48,10 @@ def _hold(robot: SimRobot, cell: Workcell, ticks: int) -> list[tuple[np.ndarray,
     hands = cell.hand_positions()
     out = []
     for i in range(ticks):
-        s = robot.sense()
         if i % cell.cfg.physics.ply_substeps == 0:
             lift = 0.2 * min(1.0, i / 500)
             cell.set_hand_positions(hands[0] + [0, 0, lift], hands[1] + [0, 0, lift])
-        robot.actuate(KP * (q0 - s.q) - KD * s.dq)
+        s = _joint_pd_tick(robot, q0)
         if i % 100 == 99:
             out.append((s.tcp_position.copy(), robot.external_wrench()))
     return out
@@ -174,8 +181,7 @@ def _cpu_s_per_block(robot: SimRobot, ticks: int = 200) -> float:
     q0 = robot.state.q.copy()
     t0 = time.process_time()
     for _ in range(ticks):
-        s = robot.sense()
-        robot.actuate(KP * (q0 - s.q) - KD * s.dq)
+        _joint_pd_tick(robot, q0)
     return time.process_time() - t0
 
 

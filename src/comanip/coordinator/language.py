@@ -253,16 +253,8 @@ NUMBER = Builtin(
     canonical="twenty",
 )
 
-
-def _read_few(tokens: Sequence[str], start: int) -> list[tuple[int, Fraction]]:
-    """One to nine in words at tokens[start:], as (end, value)."""
-    if start < len(tokens) and tokens[start] in numbers.ONES:
-        return [(start + 1, Fraction(numbers.ONES.index(tokens[start]) + 1))]
-    return []
-
-
 FEW = Builtin(
-    read=_read_few,
+    read=numbers.read_one_to_nine,
     problem=lambda tokens, start: None,
     jsgf=(("few", "<one_to_nine>"),),
     sample=lambda rng: rng.choice(numbers.ONES),

@@ -64,6 +64,13 @@ def _below_hundred(tokens: Sequence[str], i: int) -> list[tuple[int, int]]:
     return readings
 
 
+def read_one_to_nine(tokens: Sequence[str], start: int) -> list[tuple[int, Fraction]]:
+    """One to nine in words at tokens[start:], as (end, exact value)."""
+    if start < len(tokens) and tokens[start] in ONES:
+        return [(start + 1, Fraction(_VALUES[tokens[start]]))]
+    return []
+
+
 def read_number(tokens: Sequence[str], start: int) -> list[tuple[int, Fraction]]:
     """Every reading of a positive number below 1000 at tokens[start:], as (end, exact value)."""
     if start >= len(tokens):
