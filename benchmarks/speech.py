@@ -39,6 +39,7 @@ from comanip.perception.speech.audio import ArraySource, Samples, in_room, speec
 from comanip.perception.speech.cli import add_backend_args
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
 from comanip.perception.speech.gate import GateConfig, asks_back
+from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
 
@@ -132,21 +133,19 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             early_s: float | None, commit_s: float | None, backend: str = "pocketsphinx",
             whisper_model: str | None = None, threads: int = 1,
             warps: Sequence[float] | None = None, suppression: int = SuppressorConfig().level
-            ) -> tuple[dict[str, dict[str, list[float]]], list[bool], float]:
-    """One voice: per condition the benchmark's lists, the clean exact list, and the time
-    from a spoken "stop" to the robot decelerating. A fresh recogniser per voice, so the
-    figures do not depend on which process measured which voices before. One noise
-    suppressor per condition, as on one microphone stream: it goes on learning the noise
-    from clip to clip."""
+            ) -> tuple[dict[str, dict[str, list[float]]], float]:
+    """One voice: per condition the benchmark's lists, and the time from a spoken "stop" to
+    the robot decelerating. A fresh recogniser per voice, so the figures do not depend on
+    which process measured which voices before. One noise suppressor per condition, as on
+    one microphone stream: it goes on learning the noise from clip to clip."""
     recogniser = make_recogniser(backend, whisper_model, threads, warps)
     confirm = GateConfig().confirm_below
     said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
     rows: dict[str, dict[str, list[float]]] = {}
-    clean: list[bool] = []
     for name, snr in CONDITIONS:
         r = rows.setdefault(name, {k: [] for k in (
-            "exact", "rejected", "wrong", "wrong_unasked", "false_accept", "false_acted",
-            "latency_ms",
+            "exact", "right_words", "rejected", "wrong", "wrong_unasked", "false_accept",
+            "false_acted", "latency_ms",
             "end_to_result_s", "stray_stop", "early")})
         suppressor = suppressor_at(suppression)
         for text in (*phrases, *sentences):
@@ -174,15 +173,17 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
                 continue
             exact = got is not None and got.command == truth
             r["exact"].append(exact)
+            # The recogniser's words, whatever their confidence: what a perfect confidence
+            # measure could accept at most.
+            words = (accepted or heard)[-1].recognition.text if heard else ""
+            r["right_words"].append(bool(words) and interpret(words).command == truth)
             r["rejected"].append(got is None)
             wrong = got is not None and not exact
             r["wrong"].append(wrong)
             r["wrong_unasked"].append(wrong and not (
                 got is not None and got.command is not None and asks_back(got.command)
                 and got.confidence < confirm))
-            if name == "clean":
-                clean.append(exact)
-    return rows, clean, stop_reaction(recogniser, synth, early_s, suppression)
+    return rows, stop_reaction(recogniser, synth, early_s, suppression)
 
 
 def main() -> None:
@@ -213,7 +214,7 @@ def main() -> None:
           f"{args.noise_suppression}; "
           f"{args.jobs} processes", flush=True)
     rows: dict[str, dict[str, list[float]]] = {}
-    per_voice: dict[str, list[bool]] = {}
+    per_voice: dict[str, dict[str, dict[str, list[float]]]] = {}
     reactions: list[float] = []
     threads = max(1, (os.cpu_count() or 1) // max(1, args.jobs))
     work = functools.partial(measure, phrases=phrases, sentences=sentences, early_s=early_s,
@@ -222,33 +223,39 @@ def main() -> None:
                              suppression=args.noise_suppression)
     with ProcessPoolExecutor(max(1, args.jobs)) as pool:
         results = pool.map(work, synths)
-        for synth, (voice_rows, clean, reaction) in zip(synths, results, strict=True):
+        for synth, (voice_rows, reaction) in zip(synths, results, strict=True):
             for name, r in voice_rows.items():
                 for key, xs in r.items():
                     rows.setdefault(name, {}).setdefault(key, []).extend(xs)
-            per_voice[synth.name] = clean
+            per_voice[synth.name] = voice_rows
             reactions.append(reaction)
             print(f"  {synth.name} done ({time.perf_counter() - wall0:.0f} s)", flush=True)
 
     def pct(xs: Sequence[float]) -> str:
         return f"{100 * float(np.mean(xs)):5.1f} %" if xs else "  n/a"
 
-    print("\n| condition | exact | rejected | wrong | wrong, not asked back | false accepts "
+    print("\n| condition | exact | right words, any confidence | rejected | wrong "
+          "| wrong, not asked back | false accepts "
           "| false accepts acted on without asking | decoding after the decision [ms] median "
           "/ p95 | end of speech -> command [ms] median / p95 | acted on before the endpointer "
           "| stray early stops |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         lat, e2r = np.array(r["latency_ms"]), 1000 * np.array(r["end_to_result_s"])
-        print(f"| {name} | {pct(r['exact'])} | {pct(r['rejected'])} | {pct(r['wrong'])} "
+        print(f"| {name} | {pct(r['exact'])} | {pct(r['right_words'])} | {pct(r['rejected'])} "
+              f"| {pct(r['wrong'])} "
               f"| {pct(r['wrong_unasked'])} | {pct(r['false_accept'])} "
               f"| {pct(r['false_acted'])} "
               f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
               f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} "
               f"| {pct(r['stray_stop'])} |")
-    print("\n| voice (clean) | exact |\n|---|---|")
-    for name, hits in per_voice.items():
-        print(f"| {name} | {pct(hits)} |")
+    conditions = [name for name, _ in CONDITIONS]
+    print("\n| voice | exact, clean | right words, clean | "
+          + " | ".join(f"false accepts, {c}" for c in conditions) + " |\n|---|---|---|"
+          + "---|" * len(conditions))
+    for name, vr in per_voice.items():
+        print(f"| {name} | {pct(vr['clean']['exact'])} | {pct(vr['clean']['right_words'])} | "
+              + " | ".join(pct(vr[c]["false_accept"]) for c in conditions) + " |")
     print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
           f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
           f"over {len(reactions)} voices (target <= 300 ms)")

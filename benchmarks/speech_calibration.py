@@ -117,6 +117,9 @@ def main() -> None:
                        for r in sel]
                 cells.append(f"{100 * np.mean(hit):.1f} %")
         print(f"| {centre:g} | " + " | ".join(cells) + " |")
+    ceiling = [100 * np.mean([r[2] for r in rows if r[0] == n and not r[1]]) for n in names]
+    print("\nright words at any confidence (what a perfect confidence could accept): "
+          + " / ".join(f"{c:.1f} %" for c in ceiling))
     print(f"\n{len(rows)} clips at frequency warps {tuple(args.warp)}, noise suppression "
           f"{args.noise_suppression}, dither {args.dither or 'none'}; the default centre is "
           f"{PocketsphinxConfig().llr_center:g}; "
