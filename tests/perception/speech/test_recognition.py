@@ -6,6 +6,7 @@ import json
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -247,3 +248,55 @@ def test_the_dither_lifts_clean_speech_over_a_quiet_floor(clip) -> None:
     assert heard(again) == after
     with pytest.raises(ConfigError, match="dither_below_speech_db"):
         PocketsphinxConfig(dither_below_speech_db=3.0)
+
+
+
+def test_the_speakers_own_level_of_fit_shifts_the_confidence(clip) -> None:
+    """flite's rms fits the model well: everything it says, chatter too, scores high
+    against the phone loop. Once the session has accepted its commands, their mean llr
+    stands for the speaker and raises the bar (by at most speaker_weight x
+    speaker_bound_llr): "hold on a second", heard as "go down a centimeter", falls from
+    0.48 to 0.32 (measured), while the commands stay over 0.9. en-us+f4 fits poorly: its
+    shift goes the other way. What the session rejects does not
+    teach it, and reset() forgets it."""
+    from comanip.errors import ConfigError
+    from comanip.perception.speech.asr import PocketsphinxConfig
+    from comanip.perception.speech.audio import in_room
+    from comanip.perception.speech.tts import FliteSynthesiser
+
+    if shutil.which("flite") is None:
+        pytest.skip("flite is not installed (scripts/setup.sh installs it)")
+    rms = FliteSynthesiser("rms")
+    learning, fixed = PocketsphinxRecogniser(), PocketsphinxRecogniser(
+        PocketsphinxConfig(speaker_weight=0.0))
+    cap = learning.cfg.speaker_weight * learning.cfg.speaker_bound_llr
+    heard: dict[str, list[tuple[str, float, bool]]] = {"learning": [], "fixed": []}
+    for text in (*COMMANDS, "hold on a second", "what time is it", "where are my keys"):
+        audio = in_room(rms.synthesise(text), np.random.default_rng(zlib.crc32(text.encode())))
+        for name, r in (("learning", learning), ("fixed", fixed)):
+            rec = recognise(r, audio)
+            heard[name].append((rec.text, rec.confidence, rec.rejected))
+    n = len(COMMANDS)
+    assert learning._speaker_shift() == pytest.approx(cap) and fixed._speaker_shift() == 0.0
+    assert heard["learning"][0] == heard["fixed"][0]  # nothing learned before the first
+    for text, (got, confidence, rejected) in zip(COMMANDS, heard["learning"][:n], strict=True):
+        assert got == text and confidence > 0.9 and not rejected
+    chatter = list(zip(heard["learning"][n:], heard["fixed"][n:], strict=True))
+    assert all(a[1] < b[1] for a, b in chatter), chatter
+    assert np.mean([b[1] - a[1] for a, b in chatter]) > 0.05, chatter
+
+    before = (learning._speaker_llr, learning._accepted)
+    learning.start()  # settles the last (rejected) utterance
+    assert (learning._speaker_llr, learning._accepted) == before
+    learning.reset()
+    assert learning._speaker_shift() == 0.0 and learning._accepted == 0
+
+    f4 = PocketsphinxRecogniser()
+    for text in COMMANDS:
+        recognise(f4, clip(text, "en-us+f4", 140))
+    f4.start()
+    assert f4._accepted >= 2 and -cap <= f4._speaker_shift() < 0.0
+    with pytest.raises(ConfigError, match="speaker_weight"):
+        PocketsphinxConfig(speaker_weight=1.5)
+    with pytest.raises(ConfigError, match="speaker_bound_llr"):
+        PocketsphinxConfig(speaker_bound_llr=-1.0)

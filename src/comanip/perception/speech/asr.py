@@ -128,6 +128,7 @@ def _judge(text: str, confidence: float, threshold: float, audio_s: float) -> Re
 # --- pocketsphinx ------------------------------------------------------------------------------
 
 _DEFAULT_WIP = 0.65  # pocketsphinx's word insertion penalty, under which confidence was set
+_SPEAKER_LEARN_ABOVE = 0.5  # confidence from which an utterance teaches the speaker's level
 
 
 @dataclass(frozen=True)
@@ -177,6 +178,18 @@ class PocketsphinxConfig:
     frequency_warps: tuple[float, ...] = (1.0, 1.1, 1.2)
     # Memory of the speaker estimate: an exponential mean over about this many utterances.
     warp_memory: int = 20
+    # The speaker's own level of llr: some voices fit the model better than others (in
+    # benchmarks/speech.py flite's rms let 25 % of the chatter through, clean, on the quick
+    # set, and en-us+f4 none, while f4's commands came out right 96 % of the time but were
+    # accepted 75 %). The session's mean llr of what it accepted (a valid sentence at
+    # confidence 0.5 or more, after this shift) stands for the speaker; llr is shifted by
+    # speaker_weight x (that mean - speaker_reference_llr), bounded to speaker_bound_llr.
+    # Learning only from what is accepted keeps chatter, which mostly is not, out of it (a
+    # mean over every utterance, tried earlier, traded like a lower centre). Set on the
+    # calibration set (benchmarks/speech_calibration.py).
+    speaker_reference_llr: float = 28.0
+    speaker_weight: float = 0.5
+    speaker_bound_llr: float = 8.0
     # Dither: pink noise this far below the speaker's speech level [dB] is mixed into what
     # the decoder hears (not into what the voice detector hears); None: none. The model's
     # front end subtracts an estimated noise spectrum and takes logs of mel energies: over
@@ -209,6 +222,12 @@ class PocketsphinxConfig:
                               f"got {self.nominal_speech_dbfs}")
         if self.llr_scale <= 0.0:
             raise ConfigError("pocketsphinx `llr_scale` must be > 0")
+        if not 0.0 <= self.speaker_weight <= 1.0:
+            raise ConfigError("pocketsphinx `speaker_weight` must be in [0, 1], got "
+                              f"{self.speaker_weight}")
+        if self.speaker_bound_llr < 0.0:
+            raise ConfigError("pocketsphinx `speaker_bound_llr` must be >= 0, got "
+                              f"{self.speaker_bound_llr}")
         if not 0.0 <= self.reject_below <= 1.0:
             raise ConfigError("pocketsphinx `reject_below` must be in [0, 1]")
 
@@ -284,6 +303,8 @@ class PocketsphinxRecogniser:
         # Per warp, the mean log-odds of the confidence of the session's utterances.
         self._warp_scores = np.zeros(len(self._passes))
         self._utterances = 0
+        # The speaker's mean llr over what was accepted, and how many went into it.
+        self._speaker_llr, self._accepted = cfg.speaker_reference_llr, 0
         self._vad = ps.Vad(ps.Vad.STRICT, SAMPLE_RATE, 0.03)
         self._vad_frame = self._vad.frame_bytes // 2
         self._voiced: list[bool] = []  # per 30 ms frame of the utterance
@@ -298,9 +319,10 @@ class PocketsphinxRecogniser:
         self._samples = 0
         self._work_s = 0.0
         self._open = False
-        # The pass the last utterance was judged at and its confidence, while the others'
-        # ends and the session's learning from it wait for the next utterance (see finish).
-        self._unsettled: tuple[_Pass, float] | None = None
+        # The pass the last utterance was judged at, its confidence and its llr where it was
+        # accepted, while the others' ends and the session's learning from it wait for the
+        # next utterance (see finish).
+        self._unsettled: tuple[_Pass, float, float | None] | None = None
 
     def _speaker(self) -> _Pass:
         """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
@@ -322,6 +344,7 @@ class PocketsphinxRecogniser:
             p.reset()
         self._warp_scores[:] = 0.0
         self._utterances = 0
+        self._speaker_llr, self._accepted = self.cfg.speaker_reference_llr, 0
         self._speech_db, self._levels, self._dither_at = self.cfg.nominal_speech_dbfs, 0, 0
 
     @property
@@ -384,46 +407,62 @@ class PocketsphinxRecogniser:
         at first, then an exponential one over about warp_memory utterances."""
         return max(1.0 / count, 1.0 / self.cfg.warp_memory)
 
-    def _confidence(self, p: _Pass) -> tuple[str, float]:
-        """The grammar's hypothesis and its confidence against the phone loop."""
+    def _speaker_shift(self) -> float:
+        """What the speaker's own level adds to every llr (see speaker_reference_llr)."""
+        cfg = self.cfg
+        offset = self._speaker_llr - cfg.speaker_reference_llr
+        return cfg.speaker_weight * min(max(offset, -cfg.speaker_bound_llr),
+                                        cfg.speaker_bound_llr)
+
+    def _confidence(self, p: _Pass) -> tuple[str, float, float | None]:
+        """The grammar's hypothesis, its confidence against the phone loop, and the llr
+        behind it (None where a check of the words said 0)."""
+        text, llr = self._llr(p)
+        if llr is None:
+            return text, 0.0, None
+        z = (llr - self._speaker_shift() - self.cfg.llr_center) / self.cfg.llr_scale
+        return text, 1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0))), llr
+
+    def _llr(self, p: _Pass) -> tuple[str, float | None]:
+        """The grammar's hypothesis and its log-likelihood ratio against the phone loop per
+        frame of speech, or None where the words cannot be speech."""
         hyp, phones = p.grammar.hyp(), p.phones.hyp()
         if hyp is None or not hyp.hypstr or phones is None:
-            return "", 0.0
+            return "", None
         segments = list(p.grammar.seg())
         words = [s for s in segments if not s.word.startswith(("<", "[", "("))]
         speech = sum(s.end_frame - s.start_frame + 1 for s in words)
         if hyp.score <= 0.0 or phones.score <= 0.0 or speech <= 0:
-            return hyp.hypstr, 0.0  # a score too small to represent: nothing like speech
+            return hyp.hypstr, None  # a score too small to represent: nothing like speech
         # Words found where the voice activity detector heard no voice, or drawn out far
         # beyond any speaking rate, are noise.
         span = self._voiced[words[0].start_frame // 3 : words[-1].end_frame // 3 + 1]
         if not span or sum(span) < self.cfg.min_voiced * len(span):
-            return hyp.hypstr, 0.0
+            return hyp.hypstr, None
         # Voice outside the words is speech the sentence does not explain: more words than
         # a command has, or noise that the detector hears as voice.
         if sum(self._voiced) - sum(span) > self.cfg.max_unexplained * sum(self._voiced) + 2:
-            return hyp.hypstr, 0.0
+            return hyp.hypstr, None
         for i, w in enumerate(words):
             n_phones = len((p.grammar.lookup_word(w.word.split("(")[0]) or "x").split())
             longest = self.cfg.max_phone_s * n_phones + (  # the last word may be drawn out
                 self.cfg.final_lengthening_s if i == len(words) - 1 else 0.0)
             if w.end_frame - w.start_frame + 1 > 100 * longest:
-                return hyp.hypstr, 0.0
+                return hyp.hypstr, None
         log = p.grammar.logmath.log  # scores come as base**score: back to the log domain
         # The search charges log(wip) * lw, shifted by 10 bits as its scores are, per word
         # and silence of the path.
         n = sum(1 for s in segments if not s.word.startswith(("(", "[")))
         extra = log(self.cfg.word_insertion_penalty / _DEFAULT_WIP) * self._lw / 1024 * n
-        llr = (log(hyp.score) - log(phones.score) - extra + self.cfg.utterance_bonus) / speech
-        z = (llr - self.cfg.llr_center) / self.cfg.llr_scale
-        return hyp.hypstr, 1.0 / (1.0 + math.exp(-max(min(z, 50.0), -50.0)))
+        return hyp.hypstr, (log(hyp.score) - log(phones.score) - extra
+                            + self.cfg.utterance_bonus) / speech
 
     def peek(self) -> Recognition | None:
         """The best whole sentence so far (for acting on "stop" before the endpointer closes)."""
         if not self._open:
             return None
         t0 = time.perf_counter()
-        text, confidence = self._confidence(self._speaker())
+        text, confidence, _ = self._confidence(self._speaker())
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
         ms = 1000 * (time.perf_counter() - t0)
         return _with_times(rec, ms, ms)
@@ -438,9 +477,14 @@ class PocketsphinxRecogniser:
             self.start()
         speaker = self._speaker()
         speaker.end()
-        text, confidence = self._confidence(speaker)
-        self._open, self._unsettled = False, (speaker, confidence)
+        text, confidence, llr = self._confidence(speaker)
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
+        # What teaches the speaker's level: a whole sentence heard at _SPEAKER_LEARN_ABOVE
+        # or more, whatever reject_below is (the calibration sets it to 0).
+        meaning = interpret(text) if text else None
+        accepted = confidence >= _SPEAKER_LEARN_ABOVE and meaning is not None and (
+            meaning.command is not None or meaning.answer is not None)
+        self._open, self._unsettled = False, (speaker, confidence, llr if accepted else None)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
@@ -448,7 +492,7 @@ class PocketsphinxRecogniser:
         """Learn from the last utterance: end the other passes, update the warp and level."""
         if self._unsettled is None:
             return
-        (speaker, heard), self._unsettled = self._unsettled, None
+        (speaker, heard, accepted_llr), self._unsettled = self._unsettled, None
         for p in self._passes:
             if p is not speaker:
                 p.end()
@@ -460,6 +504,9 @@ class PocketsphinxRecogniser:
         self._warp_scores += self._weight(self._utterances) * (
             np.log(c / (1.0 - c)) - self._warp_scores)
         self._learn_level()
+        if accepted_llr is not None:
+            self._accepted += 1
+            self._speaker_llr += self._weight(self._accepted) * (accepted_llr - self._speaker_llr)
 
 
 def _with_times(rec: Recognition, latency_ms: float, decode_ms: float) -> Recognition:
