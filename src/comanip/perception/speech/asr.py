@@ -4,7 +4,8 @@ The default is pocketsphinx with the command grammar. A grammar search maps any 
 some sentence of the grammar, so every hypothesis is checked twice: it must be a whole
 sentence of the language (partial paths such as "move four" occur), and it must explain
 the audio nearly as well as a free phone loop does. The second check is the confidence: the
-grammar path's log-likelihood minus the phone loop's, per frame of speech, through a
+grammar path's log-likelihood minus the phone loop's, per frame of speech, less a share of
+how well this speaker fits the model (the mean over what the session accepted), through a
 logistic; out-of-grammar speech fits the phone loop far better than any command. Words
 laid over noise (no voice in their span, or phones far longer than anyone speaks) score 0.
 
