@@ -250,15 +250,14 @@ def test_the_dither_lifts_clean_speech_over_a_quiet_floor(clip) -> None:
         PocketsphinxConfig(dither_below_speech_db=3.0)
 
 
-
 def test_the_speakers_own_level_of_fit_shifts_the_confidence(clip) -> None:
     """flite's rms fits the model well: everything it says, chatter too, scores high
     against the phone loop. Once the session has accepted its commands, their mean llr
     stands for the speaker and raises the bar (by at most speaker_weight x
     speaker_bound_llr): "hold on a second", heard as "go down a centimeter", falls from
     0.48 to 0.32 (measured), while the commands stay over 0.9. en-us+f4 fits poorly: its
-    shift goes the other way. What the session rejects does not
-    teach it, and reset() forgets it."""
+    shift goes the other way. What the session rejects does not teach it, and reset()
+    forgets it."""
     from comanip.errors import ConfigError
     from comanip.perception.speech.asr import PocketsphinxConfig
     from comanip.perception.speech.audio import in_room

@@ -320,10 +320,10 @@ class PocketsphinxRecogniser:
         self._samples = 0
         self._work_s = 0.0
         self._open = False
-        # The pass the last utterance was judged at, its confidence and its llr where it was
-        # accepted, while the others' ends and the session's learning from it wait for the
-        # next utterance (see finish).
-        self._unsettled: tuple[_Pass, float, float | None] | None = None
+        # The pass the last utterance was judged at, its hypothesis, confidence and llr, while
+        # the others' ends and the session's learning from it wait for the next utterance
+        # (see finish).
+        self._unsettled: tuple[_Pass, str, float, float | None] | None = None
 
     def _speaker(self) -> _Pass:
         """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
@@ -479,21 +479,17 @@ class PocketsphinxRecogniser:
         speaker = self._speaker()
         speaker.end()
         text, confidence, llr = self._confidence(speaker)
+        self._open, self._unsettled = False, (speaker, text, confidence, llr)
         rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
-        # What teaches the speaker's level: a whole sentence heard at _SPEAKER_LEARN_ABOVE
-        # or more, whatever reject_below is (the calibration sets it to 0).
-        meaning = interpret(text) if text else None
-        accepted = confidence >= _SPEAKER_LEARN_ABOVE and meaning is not None and (
-            meaning.command is not None or meaning.answer is not None)
-        self._open, self._unsettled = False, (speaker, confidence, llr if accepted else None)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
     def _settle(self) -> None:
-        """Learn from the last utterance: end the other passes, update the warp and level."""
+        """Learn from the last utterance: end the other passes, update the warp, the level
+        and the speaker's fit."""
         if self._unsettled is None:
             return
-        (speaker, heard, accepted_llr), self._unsettled = self._unsettled, None
+        (speaker, text, heard, llr), self._unsettled = self._unsettled, None
         for p in self._passes:
             if p is not speaker:
                 p.end()
@@ -505,9 +501,14 @@ class PocketsphinxRecogniser:
         self._warp_scores += self._weight(self._utterances) * (
             np.log(c / (1.0 - c)) - self._warp_scores)
         self._learn_level()
-        if accepted_llr is not None:
+        # The speaker's fit learns from a whole sentence heard at _SPEAKER_LEARN_ABOVE or
+        # more, whatever reject_below is (the calibration sets it to 0).
+        if llr is None or heard < _SPEAKER_LEARN_ABOVE:
+            return
+        meaning = interpret(text)
+        if meaning.command is not None or meaning.answer is not None:
             self._accepted += 1
-            self._speaker_llr += self._weight(self._accepted) * (accepted_llr - self._speaker_llr)
+            self._speaker_llr += self._weight(self._accepted) * (llr - self._speaker_llr)
 
 
 def _with_times(rec: Recognition, latency_ms: float, decode_ms: float) -> Recognition:
