@@ -38,7 +38,7 @@ from comanip.perception.speech.asr import (
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
 from comanip.perception.speech.cli import add_backend_args
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
-from comanip.perception.speech.gate import GateConfig, asks_back
+from comanip.perception.speech.gate import GateConfig
 from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
@@ -139,13 +139,13 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
     which process measured which voices before. One noise suppressor per condition, as on
     one microphone stream: it goes on learning the noise from clip to clip."""
     recogniser = make_recogniser(backend, whisper_model, threads, warps)
-    confirm = GateConfig().confirm_below
+    gate = GateConfig()
     said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
     rows: dict[str, dict[str, list[float]]] = {}
     for name, snr in CONDITIONS:
         r = rows.setdefault(name, {k: [] for k in (
-            "exact", "right_words", "rejected", "wrong", "wrong_unasked", "false_accept",
-            "false_acted", "latency_ms",
+            "exact", "right_words", "rejected", "wrong", "wrong_unasked", "right_asked",
+            "false_accept", "false_acted", "latency_ms",
             "end_to_result_s", "stray_stop", "early")})
         suppressor = suppressor_at(suppression)
         for text in (*phrases, *sentences):
@@ -168,8 +168,8 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
                 r["early"].append(accepted[-1].early)
             if text in sentences:
                 r["false_accept"].append(got is not None)
-                r["false_acted"].append(got is not None and got.command is not None and not (
-                    asks_back(got.command) and got.confidence < confirm))
+                r["false_acted"].append(got is not None and got.command is not None
+                                        and not gate.must_confirm(got))
                 continue
             exact = got is not None and got.command == truth
             r["exact"].append(exact)
@@ -180,9 +180,9 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             r["rejected"].append(got is None)
             wrong = got is not None and not exact
             r["wrong"].append(wrong)
-            r["wrong_unasked"].append(wrong and not (
-                got is not None and got.command is not None and asks_back(got.command)
-                and got.confidence < confirm))
+            r["wrong_unasked"].append(wrong and got is not None and not gate.must_confirm(got))
+            # What the gate's questions cost: right commands that wait for a "yes".
+            r["right_asked"].append(exact and got is not None and gate.must_confirm(got))
     return rows, stop_reaction(recogniser, synth, early_s, suppression)
 
 
@@ -235,16 +235,17 @@ def main() -> None:
         return f"{100 * float(np.mean(xs)):5.1f} %" if xs else "  n/a"
 
     print("\n| condition | exact | right words, any confidence | rejected | wrong "
-          "| wrong, not asked back | false accepts "
+          "| wrong, not asked back | right, asked back | false accepts "
           "| false accepts acted on without asking | decoding after the decision [ms] median "
           "/ p95 | end of speech -> command [ms] median / p95 | acted on before the endpointer "
           "| stray early stops |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in rows.items():
         lat, e2r = np.array(r["latency_ms"]), 1000 * np.array(r["end_to_result_s"])
         print(f"| {name} | {pct(r['exact'])} | {pct(r['right_words'])} | {pct(r['rejected'])} "
               f"| {pct(r['wrong'])} "
-              f"| {pct(r['wrong_unasked'])} | {pct(r['false_accept'])} "
+              f"| {pct(r['wrong_unasked'])} | {pct(r['right_asked'])} "
+              f"| {pct(r['false_accept'])} "
               f"| {pct(r['false_acted'])} "
               f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
               f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} "

@@ -128,6 +128,33 @@ def test_wake_word_push_to_talk_and_listening() -> None:
     assert quiet.hear(_heard("move up", 0.99), 0.0).action is Action.SUBMITTED
 
 
+def test_in_noise_a_motion_needs_more_confidence_before_it_is_acted_on() -> None:
+    """Under noisy_below_snr_db the gate asks back what it would act on in a quiet room;
+    what restrains the arm, and "stop", it still acts on at once."""
+    from dataclasses import replace
+
+    log = _Log()
+    gate = log.gate(confirm_below=0.8, confirm_below_in_noise=0.95, noisy_below_snr_db=15.0)
+    sure = _heard("go forward", 0.9)
+    for snr, action in ((None, Action.SUBMITTED), (30.0, Action.SUBMITTED),
+                        (15.0, Action.SUBMITTED), (14.9, Action.ASKED), (8.0, Action.ASKED)):
+        assert gate.hear(replace(sure, snr_db=snr), 0.0).action is action, snr
+        gate.question = None
+    assert gate.hear(replace(_heard("go forward", 0.97), snr_db=8.0), 0.0).action is (
+        Action.SUBMITTED)
+    for text in ("stop", "go slower", "resist more x"):
+        assert gate.hear(replace(_heard(text, 0.85), snr_db=8.0), 0.0).action is (
+            Action.SUBMITTED), text
+    assert log.sent == [parse_command(t) for t in (
+        "go forward", "go forward", "go forward", "go forward", "stop", "go slower",
+        "resist more x")]
+    off = log.gate(noisy_below_snr_db=None)
+    assert off.hear(replace(sure, snr_db=8.0), 0.0).action is Action.SUBMITTED
+    for bad in (dict(confirm_below_in_noise=1.2), dict(noisy_below_snr_db=-3.0)):
+        with pytest.raises(ConfigError, match=next(iter(bad))):
+            GateConfig(**bad)  # type: ignore[arg-type]
+
+
 def test_rejections_and_config_errors() -> None:
     log = _Log()
     rejected = Recognition("move four", None, 0.9, True, 1.0, "not a command")

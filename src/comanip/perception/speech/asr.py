@@ -64,6 +64,9 @@ class Recognition:
     wake: bool = False  # began with the wake word
     audio_s: float = 0.0  # length of the utterance [s]
     decode_ms: float = 0.0  # all the recogniser's work on the utterance [ms, wall clock]
+    # The utterance's speech over the stream's noise floor [dB], where a SpeechPipeline
+    # heard it (None: not known, as for a single clip)
+    snr_db: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: text, command (dict or None), confidence, rejected, latency_ms..."""
@@ -77,6 +80,8 @@ class Recognition:
             "answer": self.answer,
             "audio_s": round(self.audio_s, 3),
             "decode_ms": round(self.decode_ms, 1),
+            "snr_db": (round(self.snr_db, 1) if self.snr_db is not None
+                       and math.isfinite(self.snr_db) else None),
         }
 
 

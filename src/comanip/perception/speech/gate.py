@@ -2,7 +2,9 @@
 
 - "stop" is acted on at once, whatever the confidence, wake word, push-to-talk or listening
   state (stopping is always safe).
-- A motion or gripper command heard with a confidence below `confirm_below` is not sent:
+- A motion or gripper command heard with a confidence below `confirm_below` is not sent
+  (below `confirm_below_in_noise` when the utterance stood less than `noisy_below_snr_db`
+  over the room's noise: there chatter becomes confident commands far more often):
   the robot asks "did you say ...?" and sends it on "yes" / "confirm" or when the same
   command is said again; "no" / "cancel", another command or the timeout drop it. The
   gripper is asked back too: opening it mid-transport drops the ply, and chatter such as
@@ -63,16 +65,44 @@ class GateConfig:
     """The gate's policy."""
 
     confirm_below: float = 0.8  # commands that asks_back() names are asked back under this
+    # ... and under this where the utterance's speech stood less than noisy_below_snr_db over
+    # the noise floor (Recognition.snr_db; None: never). At 10 dB SNR chatter comes out as
+    # confident commands ("good morning" as "go forward" at 0.96, "go and ask the
+    # supervisor" as "open hand" at 0.94). Measured on benchmarks/speech.py's corpus (7
+    # voices, half its commands, all 40 chatter sentences; the values are round ones, but
+    # they were looked at on the benchmark's own clips), at 10 dB, 0.8 -> 0.95: chatter
+    # acted on as a motion, gripper or freeing command 3.9 -> 1.4 %, wrong commands not
+    # asked back 4.6 -> 1.5 %, right commands asked back 16.8 -> 36.0 % of all (at 0.9:
+    # 2.5, 3.1, 28.6 %). Measured SNRs: quiet room 35-43 dB, 20 dB noise 20-22, 10 dB 8-13.
+    confirm_below_in_noise: float = 0.95
+    noisy_below_snr_db: float | None = 15.0
     confirm_timeout_s: float = 10.0  # a question not answered by then is dropped
     wake_word: bool = False  # commands must start with WAKE_WORD ("stop" never needs it)
     push_to_talk: bool = False  # commands count only while the talk key is held
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.confirm_below <= 1.0:
-            raise ConfigError(f"gate `confirm_below` must be in [0, 1], got {self.confirm_below}")
+        for name in ("confirm_below", "confirm_below_in_noise"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"gate `{name}` must be in [0, 1], got {getattr(self, name)}")
+        if self.noisy_below_snr_db is not None and not 0.0 <= self.noisy_below_snr_db <= 60.0:
+            raise ConfigError("gate `noisy_below_snr_db` must be in [0, 60] dB or None, got "
+                              f"{self.noisy_below_snr_db}")
         if not self.confirm_timeout_s > 0.0:
             raise ConfigError(
                 f"gate `confirm_timeout_s` must be > 0 s, got {self.confirm_timeout_s}")
+
+
+    def confirm_below_for(self, rec: Recognition) -> float:
+        """The confidence under which a command that asks_back() names is asked back."""
+        noisy = (self.noisy_below_snr_db is not None and rec.snr_db is not None
+                 and rec.snr_db < self.noisy_below_snr_db)
+        return max(self.confirm_below, self.confirm_below_in_noise) if noisy else (
+            self.confirm_below)
+
+    def must_confirm(self, rec: Recognition) -> bool:
+        """Whether the gate asks this recognition back instead of acting on it."""
+        return (rec.command is not None and asks_back(rec.command)
+                and rec.confidence < self.confirm_below_for(rec))
 
 
 class Action(enum.StrEnum):
@@ -140,7 +170,7 @@ class CommandGate:
         if rec.answer is not None or (self.question and command == self.question.command):
             return self._answer(rec)
         assert command is not None  # not rejected and not an answer
-        if asks_back(command) and rec.confidence < self.cfg.confirm_below:
+        if self.cfg.must_confirm(rec):
             heard = " ".join(w for w in tokenize(rec.text) if w != WAKE_WORD)
             self.question = _Question(command, heard, t)
             self.say(f"did you say {heard}? say yes to confirm", False)

@@ -16,11 +16,12 @@ window (0.3 s of quiet), each once the utterance has been quiet a little while:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from comanip.coordinator.commands import StopCommand
 from comanip.coordinator.parser import can_continue
@@ -35,6 +36,7 @@ from comanip.perception.speech.audio import (
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig
 
 DEFAULT_SUPPRESSION = SuppressorConfig()
+_FULL_SCALE = 32768.0**2  # int16 full-scale power
 
 
 @dataclass(frozen=True)
@@ -67,8 +69,14 @@ class TrailingQuiet:
         from pocketsphinx import Vad
 
         self._vad = Vad(Vad.STRICT, SAMPLE_RATE, frame / SAMPLE_RATE)
+        # The first chunk holds the start of the speech too (all of a short "stop"): a
+        # detector of its own finds its speech frames for the level, so that the quiet
+        # detector's state stays what the stream alone makes it.
+        self._level_vad = Vad(Vad.STRICT, SAMPLE_RATE, frame / SAMPLE_RATE)
+        self._frame = frame
         self._floor, self._peak = 0.0, 0.0
         self.by_vad, self._by_level = 0.0, 0.0
+        self._speech_power, self._speech_frames = 0.0, 0
 
     def start(self, preroll: Samples) -> None:
         """A new utterance; its first chunk starts with the room before it."""
@@ -76,12 +84,36 @@ class TrailingQuiet:
         self._floor = float(np.percentile(power, 25)) if power.size else 0.0
         self._peak = float(power.max()) if power.size else 0.0
         self.by_vad = self._by_level = 0.0
+        self._speech_power, self._speech_frames = 0.0, 0
+        x = np.asarray(preroll, dtype=np.int16)
+        for i in range(0, x.size - self._frame + 1, self._frame):
+            frame = x[i : i + self._frame]
+            if self._level_vad.is_speech(frame.tobytes()):
+                self._add_speech(frame_powers(frame))
+
+    def _add_speech(self, power: NDArray[np.float64]) -> None:
+        if power.size:
+            self._speech_power += float(power.mean())
+            self._speech_frames += 1
+
+    def snr_db(self, floor_dbfs: float | None = None) -> float | None:
+        """The utterance's level over the detector's speech frames, over a noise floor
+        [dBFS] (default: the room before the utterance) [dB]; None before any speech."""
+        if not self._speech_frames or self._speech_power <= 0.0:
+            return None
+        speech = 10 * math.log10(self._speech_power / self._speech_frames / _FULL_SCALE)
+        if floor_dbfs is None:
+            floor_dbfs = (10 * math.log10(self._floor / _FULL_SCALE) if self._floor > 0.0
+                          else -math.inf)
+        return float(speech - floor_dbfs) if math.isfinite(floor_dbfs) else math.inf
 
     def feed(self, chunk: Samples) -> float:
         """One detector frame of the utterance; the quiet at its end [s]."""
         speech = self._vad.is_speech(np.asarray(chunk, dtype=np.int16).tobytes())
         self.by_vad = 0.0 if speech else self.by_vad + chunk.size / SAMPLE_RATE
         power = frame_powers(chunk)
+        if speech:
+            self._add_speech(power)
         self._peak = max(self._peak, float(power.max(initial=0.0)))
         if self._floor > self._peak * 10 ** (-self.QUIET_ROOM_DB / 10):
             return self.by_vad
@@ -165,6 +197,14 @@ class SpeechPipeline:
         for samples in self._audio:
             self.recogniser.feed(samples)
 
+    def _heard(self, rec: Recognition, start_s: float, end_s: float, at_s: float,
+               early: bool = False) -> Heard:
+        """What was heard, with the utterance's SNR: over the noise suppressor's floor of the
+        raw stream where there is one, else over the room before the utterance."""
+        floor = None if self.suppressor is None else self.suppressor.floor_dbfs
+        snr = self._quiet.snr_db(floor if floor is not None and math.isfinite(floor) else None)
+        return Heard(replace(rec, snr_db=snr), start_s, end_s, at_s, early)
+
     def _on(self, chunk: SpeechChunk) -> Heard | None:
         if chunk.first:
             self.recogniser.start()
@@ -190,7 +230,7 @@ class SpeechPipeline:
                 return None  # already acted on
             if self._rest and rec.command is None:
                 return None  # what trailed a command ("please", a breath) is not one
-            return Heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
+            return self._heard(rec, chunk.start_s, chunk.end_s, chunk.at_s)
         if quiet_s == 0.0:
             self._commit_tried = False
         # "stop" keeps to the detector's quiet, with which its 0.06 s was set, and is looked
@@ -203,8 +243,8 @@ class SpeechPipeline:
             if partial is not None and not partial.rejected and isinstance(
                     partial.command, StopCommand):
                 self._stopped = True
-                return Heard(partial, chunk.start_s, chunk.at_s - self._quiet.by_vad,
-                             chunk.at_s, True)
+                return self._heard(partial, chunk.start_s, chunk.at_s - self._quiet.by_vad,
+                                   chunk.at_s, True)
         if self._commit_due(quiet_s):
             if not peeked:
                 partial = self.recogniser.peek()
@@ -219,5 +259,5 @@ class SpeechPipeline:
             self._committed, self._audio = True, []
             if self._stopped and isinstance(rec.command, StopCommand):
                 return None
-            return Heard(rec, chunk.start_s, chunk.at_s - quiet_s, chunk.at_s, True)
+            return self._heard(rec, chunk.start_s, chunk.at_s - quiet_s, chunk.at_s, True)
         return None
