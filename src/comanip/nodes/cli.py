@@ -10,6 +10,8 @@ from typing import Any
 from comanip.errors import ComanipError
 from comanip.perception.speech.cli import (
     add_backend_args,
+    add_gate_args,
+    gate_config_for,
     recogniser_for,
     suppression_for,
 )
@@ -44,11 +46,10 @@ def _speech(args: argparse.Namespace) -> dict[str, Any] | None:
     if args.mic and args.clock != "wall":
         raise ComanipError("--mic listens in real time: add --clock wall")
     from comanip.perception.speech.audio import MicrophoneSource, read_wav
-    from comanip.perception.speech.gate import GateConfig
     from comanip.perception.speech.pipeline import SpeechPipeline
 
     return {"pipeline": SpeechPipeline(recogniser_for(args), suppression=suppression_for(args)),
-            "gate": GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word),
+            "gate": gate_config_for(args),
             "audio": read_wav(args.audio) if args.audio else None,
             "mic": MicrophoneSource(args.device) if args.mic else None}
 
@@ -183,10 +184,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     said.add_argument("--mic", action="store_true", help="speech from the microphone "
                       "(--clock wall)")
     pe.add_argument("--device", help="--mic: input device (index or name; default: the default)")
-    pe.add_argument("--confirm-below", type=float, default=0.8,
-                    help="ask back motion commands heard with less confidence (0..1)")
-    pe.add_argument("--wake-word", action="store_true",
-                    help="commands must start with 'robot' ('stop' never needs it)")
+    add_gate_args(pe)
     add_backend_args(pe)
     eye = p.add_argument_group("perception: the wrist camera")
     eye.add_argument("--camera", metavar="SOURCE", default=None,

@@ -187,3 +187,20 @@ def test_spoken_motion_waits_for_a_spoken_yes(clip, recogniser) -> None:
     loop.run_until(lambda: not node.busy, 10.0)
     rise = float(loop.state.tcp_position[2] - start[2])
     assert 0.08 <= rise <= 0.11  # the default 10 cm step
+
+
+def test_the_gate_options_of_listen_and_the_perception_node() -> None:
+    import argparse
+
+    from comanip.perception.speech.cli import add_gate_args, gate_config_for
+
+    parser = argparse.ArgumentParser()
+    add_gate_args(parser)
+    assert gate_config_for(parser.parse_args([])) == GateConfig()
+    cfg = gate_config_for(parser.parse_args(
+        ["--confirm-below", "0.7", "--confirm-below-in-noise", "0.9", "--noisy-below-snr", "0",
+         "--wake-word"]), push_to_talk=True)
+    assert cfg == GateConfig(confirm_below=0.7, confirm_below_in_noise=0.9,
+                             noisy_below_snr_db=None, wake_word=True, push_to_talk=True)
+    with pytest.raises(ConfigError, match="confirm_below_in_noise"):
+        gate_config_for(parser.parse_args(["--confirm-below-in-noise", "2"]))

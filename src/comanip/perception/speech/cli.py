@@ -27,6 +27,17 @@ def suppression_for(args: argparse.Namespace) -> Any:
     return SuppressorConfig(args.noise_suppression) if args.noise_suppression else None
 
 
+def gate_config_for(args: argparse.Namespace, **more: Any) -> Any:
+    """The command gate's config from add_gate_args' options (plus `more` fields)."""
+    from comanip.perception.speech.gate import GateConfig
+
+    snr = args.noisy_below_snr
+    return GateConfig(confirm_below=args.confirm_below,
+                      confirm_below_in_noise=args.confirm_below_in_noise,
+                      noisy_below_snr_db=snr if snr > 0 else None, wake_word=args.wake_word,
+                      **more)
+
+
 def _line(path: str, rec: Any, as_json: bool) -> str:
     if as_json:
         return json.dumps(rec.to_json())
@@ -93,15 +104,13 @@ def _say(args: argparse.Namespace) -> int:
 def _listen(args: argparse.Namespace) -> int:
     """Handler of `listen`: microphone -> gate -> controller node on the simulated FR3."""
     from comanip.perception.speech.audio import MicrophoneSource
-    from comanip.perception.speech.gate import GateConfig
     from comanip.perception.speech.hearing import Hearing
     from comanip.perception.speech.pipeline import SpeechPipeline
     from comanip.perception.speech.tts import TtsNode, default_player, synthesiser
 
     try:
         mic = MicrophoneSource(args.device)
-        gate_cfg = GateConfig(confirm_below=args.confirm_below, wake_word=args.wake_word,
-                              push_to_talk=args.push_to_talk)
+        gate_cfg = gate_config_for(args, push_to_talk=args.push_to_talk)
         pipeline = SpeechPipeline(recogniser_for(args), suppression=suppression_for(args))
         player, where = default_player(args.replies_wav)
         tts = TtsNode(synthesiser(args.voice), player)
@@ -161,6 +170,24 @@ def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> No
     add_noise_suppression_arg(p)
 
 
+def add_gate_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """--confirm-below, --confirm-below-in-noise, --noisy-below-snr and --wake-word."""
+    from comanip.perception.speech.gate import GateConfig
+
+    d = GateConfig()
+    p.add_argument("--confirm-below", type=float, default=d.confirm_below, metavar="C",
+                   help="ask back motion commands heard with less confidence (0..1, default "
+                   f"{d.confirm_below})")
+    p.add_argument("--confirm-below-in-noise", type=float, default=d.confirm_below_in_noise,
+                   metavar="C", help="... with less than this where the utterance's SNR is "
+                   f"under --noisy-below-snr (default {d.confirm_below_in_noise})")
+    p.add_argument("--noisy-below-snr", type=float, default=d.noisy_below_snr_db, metavar="DB",
+                   help=f"SNR [dB] under which an utterance counts as noisy (default "
+                   f"{d.noisy_below_snr_db:g}; 0: never)")
+    p.add_argument("--wake-word", action="store_true",
+                   help="commands must start with 'robot' ('stop' never needs it)")
+
+
 def add_noise_suppression_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup,
                               help_prefix: str = "") -> None:
     """--noise-suppression LEVEL (see suppression_for)."""
@@ -196,10 +223,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "listen", help="talk to the controller node on the simulated FR3 (microphone)")
     listen.add_argument("--device", help="input device (index or name; default: the default)")
     listen.add_argument("--voice", default="espeak:en-us@160", help="voice of the replies")
-    listen.add_argument("--confirm-below", type=float, default=0.8,
-                        help="ask back motion commands heard with less confidence (0..1)")
-    listen.add_argument("--wake-word", action="store_true",
-                        help="commands must start with 'robot' ('stop' never needs it)")
+    add_gate_args(listen)
     listen.add_argument("--push-to-talk", action="store_true",
                         help="commands count only while talking is on (Enter toggles)")
     listen.add_argument("--replies-wav", default="replies", metavar="DIR",
