@@ -91,7 +91,6 @@ class GateConfig:
             raise ConfigError(
                 f"gate `confirm_timeout_s` must be > 0 s, got {self.confirm_timeout_s}")
 
-
     def confirm_below_for(self, rec: Recognition) -> float:
         """The confidence under which a command that asks_back() names is asked back."""
         noisy = (self.noisy_below_snr_db is not None and rec.snr_db is not None

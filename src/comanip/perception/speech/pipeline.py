@@ -61,7 +61,8 @@ class TrailingQuiet:
     for about 60 ms after the last word; the level falls at once, below 35 dB under the
     utterance's loudest frame (the benchmark's own end of speech). The level counts only
     where the room before the utterance was at least `QUIET_ROOM_DB` under that frame: in
-    noise, the weak ends of words sink into it."""
+    noise, the weak ends of words sink into it. The detector's speech frames also give the
+    utterance's level, for its SNR (`snr_db`)."""
 
     RANGE_DB, QUIET_ROOM_DB = 35.0, 38.0
 
