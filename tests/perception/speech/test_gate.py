@@ -204,3 +204,5 @@ def test_the_gate_options_of_listen_and_the_perception_node() -> None:
                              noisy_below_snr_db=None, wake_word=True, push_to_talk=True)
     with pytest.raises(ConfigError, match="confirm_below_in_noise"):
         gate_config_for(parser.parse_args(["--confirm-below-in-noise", "2"]))
+    with pytest.raises(ConfigError, match="noisy_below_snr_db"):
+        gate_config_for(parser.parse_args(["--noisy-below-snr", "-3"]))

@@ -34,7 +34,7 @@ def gate_config_for(args: argparse.Namespace, **more: Any) -> Any:
     snr = args.noisy_below_snr
     return GateConfig(confirm_below=args.confirm_below,
                       confirm_below_in_noise=args.confirm_below_in_noise,
-                      noisy_below_snr_db=snr if snr > 0 else None, wake_word=args.wake_word,
+                      noisy_below_snr_db=None if snr == 0 else snr, wake_word=args.wake_word,
                       **more)
 
 
