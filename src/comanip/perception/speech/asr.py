@@ -43,6 +43,7 @@ from comanip.perception.speech.grammar import (
     ANSWERS,
     CHATTER,
     PRONUNCIATIONS,
+    Meaning,
     grammar_words,
     interpret,
     missing_words,
@@ -117,11 +118,13 @@ def recognise(recogniser: Recogniser, samples: ArrayLike, block_s: float = 0.03)
     return recogniser.finish()
 
 
-def _judge(text: str, confidence: float, threshold: float, audio_s: float) -> Recognition:
-    """A hypothesis checked against the language and the confidence threshold."""
+def _judge(text: str, confidence: float, threshold: float, audio_s: float,
+           meaning: Meaning | None = None) -> Recognition:
+    """A hypothesis checked against the language (its meaning, where already interpreted)
+    and the confidence threshold."""
     if not text:
         return Recognition("", None, confidence, True, 0.0, "heard nothing", audio_s=audio_s)
-    meaning = interpret(text)
+    meaning = meaning if meaning is not None else interpret(text)
     reason = ""
     if meaning.command is None and meaning.answer is None:
         reason = f"not a command: {meaning.error}"
@@ -325,10 +328,10 @@ class PocketsphinxRecogniser:
         self._samples = 0
         self._work_s = 0.0
         self._open = False
-        # The pass the last utterance was judged at, its hypothesis, confidence and llr, while
-        # the others' ends and the session's learning from it wait for the next utterance
-        # (see finish).
-        self._unsettled: tuple[_Pass, str, float, float | None] | None = None
+        # The pass the last utterance was judged at, its confidence, and its llr where it is a
+        # whole sentence of the language (else None), while the others' ends and the
+        # session's learning from it wait for the next utterance (see finish).
+        self._unsettled: tuple[_Pass, float, float | None] | None = None
 
     def _speaker(self) -> _Pass:
         """The pass at the warp the speaker is heard at now (ties: the first of the config's)."""
@@ -484,8 +487,12 @@ class PocketsphinxRecogniser:
         speaker = self._speaker()
         speaker.end()
         text, confidence, llr = self._confidence(speaker)
-        self._open, self._unsettled = False, (speaker, text, confidence, llr)
-        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE)
+        meaning = interpret(text) if text else None
+        whole = meaning is not None and (meaning.command is not None
+                                         or meaning.answer is not None)
+        self._open, self._unsettled = False, (speaker, confidence, llr if whole else None)
+        rec = _judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE,
+                     meaning)
         latency = time.perf_counter() - t0
         return _with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
@@ -494,7 +501,7 @@ class PocketsphinxRecogniser:
         and the speaker's fit."""
         if self._unsettled is None:
             return
-        (speaker, text, heard, llr), self._unsettled = self._unsettled, None
+        (speaker, heard, llr), self._unsettled = self._unsettled, None
         for p in self._passes:
             if p is not speaker:
                 p.end()
@@ -508,10 +515,7 @@ class PocketsphinxRecogniser:
         self._learn_level()
         # The speaker's fit learns from a whole sentence heard at _SPEAKER_LEARN_ABOVE or
         # more, whatever reject_below is (the calibration sets it to 0).
-        if llr is None or heard < _SPEAKER_LEARN_ABOVE:
-            return
-        meaning = interpret(text)
-        if meaning.command is not None or meaning.answer is not None:
+        if llr is not None and heard >= _SPEAKER_LEARN_ABOVE:
             self._accepted += 1
             self._speaker_llr += self._weight(self._accepted) * (llr - self._speaker_llr)
 
