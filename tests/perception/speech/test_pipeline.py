@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 import pytest
 
@@ -93,7 +91,7 @@ def test_noise_after_a_command_moves_nothing(speech, recogniser) -> None:
     assert accepted == [parse_command("go slower")]
 
 
-def test_each_utterance_carries_its_snr_over_the_rooms_noise(speech, recogniser) -> None:
+def test_each_utterance_carries_its_snr_over_the_rooms_noise(clip, recogniser) -> None:
     """The gate reads the noise from Recognition.snr_db: pink noise 10 and 20 dB under the
     speech reads within 4 dB of that through the suppressor, a quiet room far above both."""
     from comanip.perception.speech.denoise import NoiseSuppressor
@@ -101,9 +99,7 @@ def test_each_utterance_carries_its_snr_over_the_rooms_noise(speech, recogniser)
     for snr_db, low, high in ((None, 28.0, 60.0), (20.0, 16.0, 24.0), (10.0, 6.0, 14.0)):
         suppressor = NoiseSuppressor()  # one microphone stream per condition
         for text in ("move up", "open the gripper", "stop"):
-            rng = np.random.default_rng(zlib.crc32(f"{text}|{snr_db}".encode()))
-            heard = _hear(recogniser, in_room(speech(text), rng, snr_db),
-                          suppression=suppressor)
+            heard = _hear(recogniser, clip(text, snr_db=snr_db), suppression=suppressor)
             assert heard, (text, snr_db)
             for h in heard:
                 got = h.recognition.snr_db
