@@ -109,6 +109,20 @@ def test_verdict_of_two_readings() -> None:
     assert differ.confidence == pytest.approx(0.9 * 0.4)
     # pocketsphinx had rejected it: whisper's reading as sure as whisper is.
     assert verdict(rejected, sure_other).confidence == 0.9
+    # The same words, though neither was sure enough alone: the evidence adds up and is
+    # judged at the rejection threshold (0.5).
+    rescued = verdict(rejected, reading("move up", 0.4, 800.0))
+    assert not rescued.rejected and rescued.command == parse_command("move up")
+    assert rescued.confidence == pytest.approx(1 - 0.7 * 0.6) and rescued.text == "move up"
+    assert verdict(rejected, reading("move up", 0.9, 800.0)).confidence == pytest.approx(
+        1 - 0.7 * 0.1)
+    weak = verdict(reading("move up", 0.2, 5.0), reading("move up", 0.3, 800.0))
+    assert weak.rejected and weak.command is None and weak.confidence == pytest.approx(0.44)
+    assert "0.44 < 0.50" in weak.reason
+    # Chatter is not a command in either's words, and a different command is no agreement.
+    chatter = verdict(reading("good morning", 0.0, 5.0), reading("good morning", 0.0, 800.0))
+    assert chatter.rejected and chatter.command is None
+    assert verdict(rejected, reading("move down", 0.4, 800.0)).rejected
     # Whisper finds nothing: rejected, whatever pocketsphinx made of it.
     for first in (unsure, rejected):
         out = verdict(first, nothing)

@@ -646,23 +646,38 @@ class WhisperRecogniser:
 # --- pocketsphinx, checked by whisper where unsure ---------------------------------------------
 
 
-def verdict(first: Recognition, second: Recognition) -> Recognition:
+def _reading(rec: Recognition) -> tuple[Command | None, bool | None] | None:
+    """The command or answer a recogniser's words say, whether or not it was sure of them
+    (None: no words, or words that are neither)."""
+    meaning = interpret(rec.text) if rec.text else None
+    if meaning is None or (meaning.command is None and meaning.answer is None):
+        return None
+    return meaning.command, meaning.answer
+
+
+def verdict(first: Recognition, second: Recognition,
+            threshold: float = PocketsphinxConfig.reject_below) -> Recognition:
     """pocketsphinx's `first` reading and whisper's `second` of one utterance, as one.
 
-    Whisper finds nothing: rejected. Both find the same command or answer: the confidences
-    combine as independent evidence, 1 - (1 - a)(1 - b). They differ: whisper's reading, as
-    sure as whisper is where pocketsphinx had rejected the utterance, and less sure by
-    pocketsphinx's contrary confidence (b (1 - a)) where it had accepted it, so that the
-    gate asks a motion command back.
+    Both words say the same command or answer: the confidences combine as independent
+    evidence, 1 - (1 - a)(1 - b), judged at `threshold` whether or not either alone was
+    sure enough (two recognisers rarely force chatter onto the same sentence). Otherwise
+    whisper finds nothing or something that is not a command: rejected. They differ:
+    whisper's reading, as sure as whisper is where pocketsphinx had rejected the utterance,
+    and less sure by pocketsphinx's contrary confidence (b (1 - a)) where it had accepted it,
+    so that the gate asks a motion command back.
     """
-    if second.rejected:
+    agreed = _reading(first)
+    if agreed is not None and agreed == _reading(second):
+        both = 1.0 - (1.0 - first.confidence) * (1.0 - second.confidence)
+        judged = _judge(first.text, both, threshold, first.audio_s)
+        out = replace(first, command=judged.command, answer=judged.answer, confidence=both,
+                      rejected=judged.rejected, reason=judged.reason)
+    elif second.rejected:
         why = f"{first.reason or f'unsure ({first.confidence:.2f})'}; whisper: {second.reason}"
         out = replace(first, command=None, answer=None, rejected=True, reason=why)
     elif first.rejected:
         out = second
-    elif first.command == second.command and first.answer == second.answer:
-        both = 1.0 - (1.0 - first.confidence) * (1.0 - second.confidence)
-        out = replace(first, confidence=both)
     else:
         out = replace(second, confidence=second.confidence * (1.0 - first.confidence))
     return replace(out, latency_ms=first.latency_ms + second.latency_ms,
