@@ -646,31 +646,32 @@ class WhisperRecogniser:
 # --- pocketsphinx, checked by whisper where unsure ---------------------------------------------
 
 
-def _reading(rec: Recognition) -> tuple[Command | None, bool | None] | None:
-    """The command or answer a recogniser's words say, whether or not it was sure of them
-    (None: no words, or words that are neither)."""
+def _meaning(rec: Recognition) -> Meaning | None:
+    """What a recogniser's words mean where they say a command or an answer, whether or not
+    it was sure of them (None: no words, or words that are neither)."""
     meaning = interpret(rec.text) if rec.text else None
     if meaning is None or (meaning.command is None and meaning.answer is None):
         return None
-    return meaning.command, meaning.answer
+    return meaning
 
 
 def verdict(first: Recognition, second: Recognition,
             threshold: float = PocketsphinxConfig.reject_below) -> Recognition:
     """pocketsphinx's `first` reading and whisper's `second` of one utterance, as one.
 
-    Both words say the same command or answer: the confidences combine as independent
-    evidence, 1 - (1 - a)(1 - b), judged at `threshold` whether or not either alone was
-    sure enough (two recognisers rarely force chatter onto the same sentence). Otherwise
-    whisper finds nothing or something that is not a command: rejected. They differ:
-    whisper's reading, as sure as whisper is where pocketsphinx had rejected the utterance,
-    and less sure by pocketsphinx's contrary confidence (b (1 - a)) where it had accepted it,
-    so that the gate asks a motion command back.
+    Both readings' words say the same command or answer: the confidences combine as
+    independent evidence, 1 - (1 - a)(1 - b), judged at `threshold` whether or not either
+    alone was sure enough (two recognisers rarely force chatter onto the same sentence).
+    Otherwise whisper finds nothing or something that is not a command: rejected. They
+    differ: whisper's reading, as sure as whisper is where pocketsphinx had rejected the
+    utterance, and less sure by pocketsphinx's contrary confidence (b (1 - a)) where it had
+    accepted it, so that the gate asks a motion command back.
     """
-    agreed = _reading(first)
-    if agreed is not None and agreed == _reading(second):
+    ours, theirs = _meaning(first), _meaning(second)
+    if ours is not None and theirs is not None and (
+            ours.command, ours.answer) == (theirs.command, theirs.answer):
         both = 1.0 - (1.0 - first.confidence) * (1.0 - second.confidence)
-        judged = _judge(first.text, both, threshold, first.audio_s)
+        judged = _judge(first.text, both, threshold, first.audio_s, ours)
         out = replace(first, command=judged.command, answer=judged.answer, confidence=both,
                       rejected=judged.rejected, reason=judged.reason)
     elif second.rejected:
