@@ -671,9 +671,7 @@ def verdict(first: Recognition, second: Recognition,
     if ours is not None and theirs is not None and (
             ours.command, ours.answer) == (theirs.command, theirs.answer):
         both = 1.0 - (1.0 - first.confidence) * (1.0 - second.confidence)
-        judged = _judge(first.text, both, threshold, first.audio_s, ours)
-        out = replace(first, command=judged.command, answer=judged.answer, confidence=both,
-                      rejected=judged.rejected, reason=judged.reason)
+        out = _judge(first.text, both, threshold, first.audio_s, ours)
     elif second.rejected:
         why = f"{first.reason or f'unsure ({first.confidence:.2f})'}; whisper: {second.reason}"
         out = replace(first, command=None, answer=None, rejected=True, reason=why)
