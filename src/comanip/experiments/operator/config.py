@@ -19,6 +19,7 @@ class OperatorConfig:
 
     hand_speed_mps: float = field(metadata=bounds(0.0, 3.0, open_lo=True))
     hand_max_speed_mps: float = field(metadata=bounds(0.0, 5.0, open_lo=True))
+    hand_rate_hz: float = field(metadata=bounds(1.0, 1000.0))
     min_movement_s: float = field(metadata=bounds(0.0, 10.0))
     reaction_s: float = field(metadata=bounds(0.0, 5.0))
     correction_deadband_m: float = field(metadata=bounds(0.0, 0.2))

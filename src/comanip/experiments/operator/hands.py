@@ -14,11 +14,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 from comanip.coordinator.node import ControllerNode
+from comanip.errors import ConfigError
 from comanip.experiments.operator.config import OperatorConfig
 from comanip.robot.backend import RobotState
 from comanip.sim.workcell.runtime import Workcell
 
 Array = NDArray[np.float64]
+
+
+def hand_period(cfg: OperatorConfig, tick_s: float, ply_substeps: int) -> tuple[int, float]:
+    """The hands' period in control ticks and in seconds, for `cfg.hand_rate_hz`."""
+    every = round(1.0 / (cfg.hand_rate_hz * tick_s))
+    if every < 1 or abs(every * tick_s * cfg.hand_rate_hz - 1.0) > 1e-6 or every % ply_substeps:
+        raise ConfigError(
+            f"operator.hand_rate_hz: {cfg.hand_rate_hz:g} Hz must be the control rate "
+            f"({1.0 / tick_s:g} Hz) divided by a whole multiple of the ply world's "
+            f"{ply_substeps} ticks (physics.ply_timestep)")
+    return every, every * tick_s
 
 
 class Hands:
@@ -30,10 +42,11 @@ class Hands:
         self._aimed = cell.hand_positions()
         self._edge_yaw0: float | None = None
         self._yaw = 0.0
-        # The hands act at the ply world's rate (every tick in one world, every other with
-        # the 2 ms ply of the co-simulation): between its steps nothing they do is felt.
-        self.every = cell.cfg.physics.ply_substeps
-        self.dt = self.every * node.loop.backend.dt  # the hands' period [s]
+        # The hands act at the person's own rate, whatever the physics' rates: one world
+        # at 1 kHz and the co-simulation's 2 ms ply then see the same person. Each hand
+        # period spans whole ply steps, since between them nothing the hands do is felt.
+        self.every, self.dt = hand_period(cfg, node.loop.backend.dt,
+                                          cell.cfg.physics.ply_substeps)
         self._felt = 0
         # What the hands feel, read after each physics step: between mj_step1 and mj_step2
         # (where the person's tick runs) the constraint forces are not yet solved for this
@@ -68,11 +81,12 @@ class Hands:
         """Where the (left, right) hands are aimed now (2, 3) [m]."""
         return self._aimed
 
-    def set(self, left: Array, right: Array) -> None:
+    def set(self, left: Array, right: Array, *, limit: bool = True) -> None:
         """Aim the hands (mocap); the hands follow on the workcell's arm springs, so a pull
         on the ply moves them as it would a person's hands."""
-        # A hand does not teleport: the aim moves at most at a brisk arm speed.
-        step = self.cfg.hand_max_speed_mps * self.dt
+        # A hand does not teleport: the aim moves at most at a brisk arm speed (`limit`
+        # False: placed, before the trial).
+        step = self.cfg.hand_max_speed_mps * self.dt if limit else math.inf
         for i, target in enumerate((left, right)):
             delta = target - self._aimed[i]
             norm = float(np.linalg.norm(delta))
@@ -131,7 +145,7 @@ class Hands:
     def take_up(self, state: RobotState) -> None:
         """Before the trial: hold the far corners with the carrying slack."""
         self.edge_yaw(state)
-        self.set(*self.holding(state.tcp_position, self.carry_reach(), 0.0))
+        self.set(*self.holding(state.tcp_position, self.carry_reach(), 0.0), limit=False)
 
     def carry(self, edge: Array) -> None:
         """Carry the sheet with its gripper edge at `edge`."""
@@ -141,6 +155,6 @@ class Hands:
         """Follow a robot-led edge, carrying the sheet, with a human lag."""
         left, right = self.holding(state.tcp_position, self.carry_reach(),
                                    self.lift_for(state.tcp_position))
-        a = min(1.0, self.dt / self.cfg.follow_time_constant_s)
+        a = -math.expm1(-self.dt / self.cfg.follow_time_constant_s)  # exact for any period
         self.set(self._aimed[0] + a * (left - self._aimed[0]),
                  self._aimed[1] + a * (right - self._aimed[1]))

@@ -111,7 +111,7 @@ class Compliance:
             self.steering.active = True
             op.phase = "transport"
         elif op.phase == "transport":
-            self.steering.look_for_the_mark(t)
+            self.steering.look_for_the_mark(t, state)
 
 
 class Voice:

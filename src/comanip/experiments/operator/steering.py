@@ -8,6 +8,7 @@ then the person pushes the edge gently with a hand.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
@@ -102,7 +103,7 @@ class Steering:
             # is in place): an integral term, limited with the total force.
             self._effort += cfg.push_build_up_n_per_m_s * error * dt
         else:
-            self._effort *= 1.0 - dt / 0.2
+            self._effort *= math.exp(-dt / 0.2)  # let go over 0.2 s, at any hand rate
         force = hands.arm_stiffness * error + self._effort - hands.arm_damping * velocity
         norm = float(np.linalg.norm(force))
         if norm > cfg.max_push_n:
@@ -112,8 +113,15 @@ class Steering:
         self._arm.push(force)
         self._pushing = True
 
-    def look_for_the_mark(self, t: float) -> None:
-        """Each look while placing: where the person believes the mark is (noisy)."""
-        if t >= self._next_look:
-            self._next_look = t + self.cfg.reaction_s
-            self._aim = self.goal + self.rng.normal(0.0, self.cfg.perception_noise_m, 3)
+    def look_for_the_mark(self, t: float, state: RobotState) -> None:
+        """Each look while placing: where the person believes the mark is (noisy). An edge
+        that looks in place (within the correction deadband) is held where it is: the
+        person stops pushing instead of chasing each glance's error."""
+        if t < self._next_look:
+            return
+        self._next_look = t + self.cfg.reaction_s
+        seen = self.goal + self.rng.normal(0.0, self.cfg.perception_noise_m, 3)
+        if np.linalg.norm(seen - state.tcp_position) < self.cfg.correction_deadband_m:
+            self._aim = state.tcp_position.copy()
+        else:
+            self._aim = seen
