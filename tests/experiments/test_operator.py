@@ -81,3 +81,36 @@ def test_one_strategy_per_method_in_the_papers_order() -> None:
     assert tuple(STRATEGIES) == METHODS == (
         "compliance", "voice", "wrist", "predefined", "hybrid")
     assert [getattr(s, "__name__", "").lower() for s in STRATEGIES.values()] == list(METHODS)
+
+
+def test_the_hands_period_divides_the_physics_rates() -> None:
+    from comanip.experiments.operator.hands import hand_period
+
+    cfg = load_operator_config()
+    assert cfg.hand_rate_hz == 500.0
+    assert hand_period(cfg, 0.001, 1) == (2, 0.002)  # one world at 1 kHz
+    assert hand_period(cfg, 0.001, 2) == (2, 0.002)  # the 2 ms ply of the co-simulation
+    fast = dataclasses.replace(cfg, hand_rate_hz=1000.0)
+    assert hand_period(fast, 0.001, 1) == (1, 0.001)
+    with pytest.raises(ConfigError, match="hand_rate_hz: 1000 Hz must be the control rate"):
+        hand_period(fast, 0.001, 2)  # re-aimed between two ply steps: never felt
+    with pytest.raises(ConfigError, match="hand_rate_hz: 300 Hz"):
+        hand_period(dataclasses.replace(cfg, hand_rate_hz=300.0), 0.001, 1)
+
+
+@pytest.mark.slow
+def test_a_trial_does_not_depend_on_the_hands_rate() -> None:
+    """Compliance (the person pulls the zero-stiffness arm through the sheet: the method
+    most sensitive to how the hands move) with the hands re-aimed at 1 kHz and at 500 Hz.
+    The band is the one the co-simulation is held to against one world: 5 % on time, 3 %
+    on path (measured: 15.34 s / 1.037 m against 14.99 s / 1.020 m; seed 1 at 500 Hz
+    gives 14.84 s / 0.997 m)."""
+    cfg = load_operator_config()
+    results = [run_trial("compliance", "no_obstacle", 0,
+                         operator_config=dataclasses.replace(cfg, hand_rate_hz=rate)).metrics
+               for rate in (1000.0, 500.0)]
+    fast, slow = results
+    assert fast.success and slow.success
+    assert abs(fast.time_s - slow.time_s) <= 0.05 * slow.time_s, (fast.time_s, slow.time_s)
+    assert abs(fast.path_m - slow.path_m) <= 0.03 * slow.path_m, (fast.path_m, slow.path_m)
+    assert abs(fast.t_start_s - slow.t_start_s) < 0.05
