@@ -7,6 +7,7 @@ when robot/assets/fr3.xml exists, with the FR3 and a joint PD torque law in the 
 mj_step1 / mj_step2. One core: run it with nothing else busy.
 
     .venv/bin/python benchmarks/workcell.py [--quick] [--only NAME ...]
+    .venv/bin/python benchmarks/workcell.py --trials [METHOD ...] [--scenes SCENE ...]
 
 Measured (MuJoCo 4.0.1, 2-core x86 VM, one core busy, 3000 steps per phase); us per step
 including the PD between mj_step1 and mj_step2; the placeholder rows are 50-90 us less:
@@ -47,6 +48,7 @@ import dataclasses  # noqa: E402
 import time  # noqa: E402
 import warnings  # noqa: E402
 from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
@@ -260,6 +262,56 @@ def run(name: str, fr3: bool, steps: int) -> dict[str, float]:
     }
 
 
+class _TrialProbe:
+    """A trial tap: the trial's simulated seconds per second of wall and of CPU time, from
+    the end of the warm-up to the end (the CPU figure is what one core gives, however busy
+    the machine is; wall time is inflated by other jobs), and the drape at the end: how high
+    the ply's vertices over the mold lie above its surface."""
+
+    def attach(self, loop: Any, node: Any, cell: Workcell) -> None:
+        self.loop, self.cell = loop, cell
+        self.sim0, self.wall0, self.cpu0 = loop.time, time.perf_counter(), time.process_time()
+
+    def close(self, result: Any) -> None:
+        sim = self.loop.time - self.sim0
+        self.wall_rtf = sim / (time.perf_counter() - self.wall0)
+        self.cpu_rtf = sim / (time.process_time() - self.cpu0)
+        x = self.cell.ply_vertices()
+        surface = mold_surface_z(self.cell.cfg.mold, x[:, 0], x[:, 1])
+        over = ~np.isnan(surface)
+        gap = (x[over, 2] - surface[over]) * 1e3
+        self.on_mold = int(over.sum())
+        self.gap_median_mm = float(np.median(gap)) if over.any() else float("nan")
+        self.gap_max_mm = float(gap.max()) if over.any() else float("nan")
+
+
+def run_trials(methods: list[str], scenes: list[str]) -> None:
+    """Each method and scene at seed 0, the default physics and one world in turn: real-time
+    factors of the stepping, and the two models' time and path side by side."""
+    from comanip.experiments.trial import run_trial
+
+    default = load_workcell_config().physics.ply_timestep
+    models = {f"default ({default * 1e3:g} ms ply)": default, "one world (1 ms)": 0.001}
+    print(f"MuJoCo {mujoco.__version__}; per trial (seed 0): simulated seconds per CPU second "
+          "(one core) and per wall second of stepping after the warm-up; time and path")
+    head = (f"{'method':11s} {'scene':12s} {'model':22s} {'RT cpu':>6s} {'RT wall':>7s} "
+            f"{'time s':>7s} {'path m':>6s} {'strain %':>8s} {'on mold':>7s} "
+            f"{'gap med|max mm':>14s}")
+    print(head)
+    print("-" * len(head))
+    for scene in scenes:
+        for method in methods:
+            for name, ply in models.items():
+                probe = _TrialProbe()
+                cfg = load_workcell_config(scene=scene, ply_timestep=ply)
+                r = run_trial(method, scene, 0, workcell_config=cfg, taps=[probe])
+                m = r.metrics
+                print(f"{method:11s} {scene:12s} {name:22s} {probe.cpu_rtf:6.2f} "
+                      f"{probe.wall_rtf:7.2f} {m.time_s:7.2f} {m.path_m:6.3f} "
+                      f"{100 * m.peak_ply_strain:8.3f} {probe.on_mold:7d} "
+                      f"{probe.gap_median_mm:6.1f}|{probe.gap_max_mm:6.1f}", flush=True)
+
+
 def main() -> None:
     """Print the table: setting, us/step (median, p95) per phase, strain, real-time factor."""
     # MuJoCo 4.0.1 calls a stretch-only flex "without passive forces" at compile; it is not.
@@ -268,7 +320,16 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="1000 steps per phase, not 3000")
     ap.add_argument("--only", nargs="*", default=None, help="setting names to run")
     ap.add_argument("--no-fr3", action="store_true", help="placeholder gripper only")
+    ap.add_argument("--trials", nargs="*", metavar="METHOD", default=None,
+                    help="whole trials instead (all methods when none is named): the default "
+                         "physics against one world, side by side")
+    ap.add_argument("--scenes", nargs="+", default=["no_obstacle", "obstacle"])
     args = ap.parse_args()
+    if args.trials is not None:
+        from comanip.experiments.metrics import METHODS
+
+        run_trials(args.trials or list(METHODS), args.scenes)
+        return
     steps = 1000 if args.quick else 3000
     names = args.only or list(SETTINGS)
     robots = [False] + ([True] if FR3_XML.exists() and not args.no_fr3 else [])

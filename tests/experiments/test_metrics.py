@@ -51,7 +51,8 @@ def record(tcp: np.ndarray | None = None, **kw: object) -> TrialRecord:
 
 def test_straight_line_noise_free() -> None:
     tcp = line()
-    assert first_motion_time(T, tcp) == pytest.approx(1.05, abs=0.011)
+    # The move starts at 1.0 s; the centred 0.2 s speed window sees it up to 0.1 s early.
+    assert first_motion_time(T, tcp) == pytest.approx(0.95, abs=0.05)
     # Arrives at 11.0 s; the 0.2 s speed window delays "stopped" by < 0.1 s.
     assert settle_time(T, tcp, GOAL) == pytest.approx(11.0, abs=0.1)
     assert path_length(tcp, T, 1.0, 11.0) == pytest.approx(1.0, abs=1e-12)
@@ -83,8 +84,8 @@ def test_straight_line_with_noise() -> None:
 
 def test_motion_start_from_tcp_when_runner_gives_none() -> None:
     m = compute_trial_metrics(record(line(), t_motion_start=None))
-    assert m.t_start_s == pytest.approx(1.05, abs=0.011)
-    assert m.time_s == pytest.approx(10.0 - 0.05, abs=0.1)
+    assert m.t_start_s == pytest.approx(0.95, abs=0.05)
+    assert m.time_s == pytest.approx(10.1, abs=0.1)  # start and settle seen through the window
 
 
 def test_never_settles() -> None:
@@ -238,3 +239,13 @@ def test_trial_metrics_json_round_trip() -> None:
     d = json.loads(json.dumps(m.to_json(), allow_nan=False))
     assert d["time_to_within_s"]["0.05"] is None and "0.5" in d["time_to_within_s"]
     assert TrialMetrics.from_json(d) == m
+
+
+def test_a_slow_creep_before_the_move_is_not_its_start() -> None:
+    """A compliant arm creeps under the ply's pull (15 mm in 3 s, 5 mm/s) before the
+    person moves it at 0.1 m/s from 4 s on: the trial starts with the move."""
+    creep = np.clip(T, 0.0, 3.0) * 0.005
+    move = np.clip((T - 4.0) * 0.1, 0.0, 0.5)
+    tcp = START + np.outer(creep + move, [1.0, 0.0, 0.0])
+    assert first_motion_time(T, tcp) == pytest.approx(3.95, abs=0.05)
+    assert first_motion_time(T, START + np.outer(creep, [1.0, 0.0, 0.0])) is None  # 15 mm

@@ -83,12 +83,25 @@ def _window(t: Array, t0: float, t1: float) -> Array:
     return np.concatenate(([a], t[(t > a) & (t < b)], [b]))
 
 
-def first_motion_time(t: ArrayLike, tcp: ArrayLike, threshold_m: float = 0.005) -> float | None:
-    """First time [s] the TCP is more than `threshold_m` [m] from its start, or None."""
+def first_motion_time(t: ArrayLike, tcp: ArrayLike, radius_m: float = SETTLE_RADIUS_M,
+                      rest_speed_mps: float = SETTLE_SPEED_MPS) -> float | None:
+    """When the robot starts moving [s]: the start of the movement that first takes the TCP
+    more than `radius_m` from where it started (the last moment before that exit at which
+    it was slower than `rest_speed_mps`), or None if it never leaves.
+
+    The same radius and speed as the settle test, so a trial runs from leaving the start
+    as the goal is reached. A plain distance threshold of a few millimetres is tripped
+    instead by the slow creep of a compliant arm under the ply's pull before anyone moves
+    it (13 mm in 4 s at the wrist method's stiffness), which is not the robot starting to
+    move and, being slow, makes the start time hang on how far it creeps."""
     tt = _times(t)
     p = _points(tcp, tt.shape[0])
-    moved = np.linalg.norm(p - p[0], axis=1) > threshold_m
-    return float(tt[np.argmax(moved)]) if moved.any() else None
+    outside = np.linalg.norm(p - p[0], axis=1) > radius_m
+    if not outside.any():
+        return None
+    exit_index = int(np.argmax(outside))
+    resting = np.flatnonzero(tcp_speed(tt, p)[:exit_index + 1] < rest_speed_mps)
+    return float(tt[resting[-1]]) if resting.size else float(tt[0])
 
 
 def tcp_speed(t: ArrayLike, tcp: ArrayLike, window_s: float = SPEED_WINDOW_S) -> Array:
