@@ -137,6 +137,15 @@ def test_commands_counted_by_prefix() -> None:
     assert compute_trial_metrics(record(line(), events=events)).n_commands == 2
 
 
+def test_steps_timed_out_and_residuals() -> None:
+    steps = [("timeout", 0.0045123), ("finished", 0.0019994), ("timeout", 0.0031)]
+    m = compute_trial_metrics(record(line(), steps=steps))
+    assert m.steps_timed_out == 2
+    assert m.step_residuals_mm == [4.512, 1.999, 3.1]
+    plain = compute_trial_metrics(record(line()))
+    assert (plain.steps_timed_out, plain.step_residuals_mm) == (0, [])
+
+
 def test_runner_failure_wins() -> None:
     m = compute_trial_metrics(record(line(), failure_reason="ply tore", obstacle_contacts=2))
     assert not m.success and m.failure_reason == "ply tore"
@@ -154,12 +163,14 @@ def test_record_json_round_trip_is_exact() -> None:
         failure_reason="timeout",
         extra={"min_clearance_m": 0.0312345},
         goal=rng.random(3),
+        steps=[("timeout", 0.0045123), ("finished", 0.00061)],
     )
     back = TrialRecord.from_json(json.dumps(r.to_json()))
     for name in ("goal", "t", "tcp", "force_norm"):
         assert np.array_equal(getattr(back, name), getattr(r, name)), name
     assert back.to_json() == r.to_json()
     assert back.events == r.events and isinstance(back.events[0], tuple)
+    assert back.steps == r.steps and isinstance(back.steps[0], tuple)
 
 
 @pytest.mark.parametrize(
@@ -176,6 +187,8 @@ def test_record_json_round_trip_is_exact() -> None:
         ({"obstacle_contacts": -1}, "obstacle_contacts", ">= 0"),
         ({"method": ""}, "method", "non-empty"),
         ({"extra": {"x": float("nan")}}, "extra['x']", "finite"),
+        ({"steps": [(0.001, "finished")]}, "steps[0]", "(status, residual_m)"),
+        ({"steps": [("timeout", -0.001)]}, "steps[0]", ">= 0"),
     ],
 )
 def test_record_validation_names_the_field(change: dict, field: str, text: str) -> None:
@@ -234,7 +247,8 @@ def test_aggregate_means_stds_and_missing() -> None:
 
 
 def test_trial_metrics_json_round_trip() -> None:
-    m = compute_trial_metrics(record(line(stop_m=0.9)))
+    m = compute_trial_metrics(record(line(stop_m=0.9), steps=[("timeout", 0.004)]))
     d = json.loads(json.dumps(m.to_json(), allow_nan=False))
+    assert (d["steps_timed_out"], d["step_residuals_mm"]) == (1, [4.0])
     assert d["time_to_within_s"]["0.05"] is None and "0.5" in d["time_to_within_s"]
     assert TrialMetrics.from_json(d) == m

@@ -112,11 +112,18 @@ def synthetic_trial(method: str, scene: str, seed: int) -> TrialRecord:
     pull = {"compliance": 7.0, "hybrid": 3.0, "wrist": 1.0}.get(method, 0.5)
     force = 0.3 + moving * (pull * (1 + 0.3 * np.sin(2 * np.pi * 0.4 * t)) + 15 * speed)
     force = np.abs(force + rng.normal(0.0, 0.2, t.size))
+    # One robot-led move per voice step, 1 mm short of its goal; the first step of voice
+    # seed 0 without obstacle waits out its timeout 4.5 mm short.
+    moves = sum(text == "say: move" for _, text in events) if method == "voice" else 0
+    steps = [("finished", 0.001)] * moves
+    if steps and (scene, seed) == ("no_obstacle", 0):
+        steps[0] = ("timeout", 0.0045)
     return TrialRecord(
         method=method, scene=scene, seed=seed, goal=GOAL, t=t, tcp=tcp, force_norm=force,
         t_motion_start=1.0, events=events,
         obstacle_contacts=int(scene == "obstacle" and method == "wrist" and seed == 0),
         peak_ply_strain=float(rng.uniform(0.001, 0.004)), extra={"sim_time_s": float(t[-1])},
+        steps=steps,
     )  # fmt: skip
 
 
@@ -167,7 +174,12 @@ def test_results_json_schema(report: dict[str, Path]) -> None:
     assert len(data["trials"]) == 30 and len(data["cells"]) == 10
     trial = data["trials"][0]
     assert {"method", "scene", "seed", "success", "time_s", "path_m", "force_mean_n",
-            "force_peak_n", "time_to_within_s", "n_commands"} <= set(trial)  # fmt: skip
+            "force_peak_n", "time_to_within_s", "n_commands", "steps_timed_out",
+            "step_residuals_mm"} <= set(trial)  # fmt: skip
+    voice = [t for t in data["trials"] if t["method"] == "voice"]
+    assert [t["steps_timed_out"] for t in voice] == [1, 0, 0, 0, 0, 0]
+    assert voice[0]["step_residuals_mm"][:2] == [4.5, 1.0]
+    assert all(t["step_residuals_mm"] == [] for t in data["trials"] if t["method"] != "voice")
     cell = data["cells"][0]
     assert set(cell) == {
         "method", "scene", "n", "n_success", "success", "time_s", "path_m", "force_mean_n",
@@ -201,6 +213,14 @@ def test_report_markdown(report: dict[str, Path]) -> None:
     assert "wrist / obstacle: no simulated time (2/3 succeeded)" in section
     assert "predefined / obstacle" not in section
     assert "wrist / obstacle / seed 2: did not settle within 2 cm" in md
+    # The robot-led moves: a row per cell that has any (only voice here), over its trials.
+    moves = md.split("## Robot-led moves")[1].split("##")[0]
+    rows = [line for line in moves.splitlines() if line.startswith("| voice |")]
+    assert len(rows) == 2 and "| compliance |" not in moves
+    n = 3 * len(_steps(_via("no_obstacle"))[1:])
+    mean = (4.5 + (n - 1) * 1.0) / n
+    assert rows[0] == f"| voice | no_obstacle | {n} | 1 | {mean:.2f} | 4.50 |"
+    assert rows[1].split("|")[4] == " 0 "
     for name in ("table1", "fig7_force", "fig8a_time_to_distance", "fig8b_paths"):
         assert f"]({name}.png)" in md
 

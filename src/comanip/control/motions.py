@@ -91,6 +91,9 @@ class MotionResult:
     status: MotionStatus
     message: str
     duration_s: float
+    # How far [m] the TCP ended from the goal: linear motions that finished or timed out;
+    # None for the others (joint goals, stops, cancelled motions).
+    residual_m: float | None = None
 
     @property
     def success(self) -> bool:
@@ -128,6 +131,7 @@ class Motion(ABC):
         self.t_start = 0.0
         self.status = MotionStatus.WORKING
         self.message = ""
+        self.residual_m: float | None = None  # the last TCP distance from the goal [m]
         self.setpoint: JointSetpoint | CartesianSetpoint
 
     def start(self, t: float, state: RobotState) -> None:
@@ -148,7 +152,9 @@ class Motion(ABC):
 
     def result(self, t: float) -> MotionResult:
         """The motion's end as a result (call once done)."""
-        return MotionResult(self.status, self.message, t - self.t_start)
+        ended_at_goal = self.status in (MotionStatus.FINISHED, MotionStatus.TIMEOUT)
+        residual = self.residual_m if ended_at_goal else None
+        return MotionResult(self.status, self.message, t - self.t_start, residual)
 
     def _end(self, status: MotionStatus, message: str) -> MotionStatus:
         self.status, self.message = status, message
@@ -263,9 +269,11 @@ class LinearMotion(Motion):
         path._sample_into(local, sp.position, sp.orientation_xyzw, sp.velocity)
         if local < path.duration:
             if local > self.timeout_s:
+                self.residual_m = float(np.linalg.norm(path.goal_position - state.tcp_position))
                 return self._end(MotionStatus.TIMEOUT, f"not done after {self.timeout_s:.1f} s")
             return MotionStatus.WORKING
         error = float(np.linalg.norm(path.goal_position - state.tcp_position))
+        self.residual_m = error
         quat = state.tcp_orientation_xyzw
         if not _quat_usable(quat):
             quat_angle_between(path.goal_quat, quat)  # raises, naming the bad quaternion

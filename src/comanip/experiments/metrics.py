@@ -178,7 +178,9 @@ def force_stats(t: ArrayLike, force_norm: ArrayLike, t0: float, t1: float) -> Fo
 @dataclass(frozen=True)
 class TrialMetrics:
     """One trial's numbers: lengths [m], forces [N], times [s] (t_*_s from the trial start,
-    time_s and time_to_within_s from the robot's first motion)."""
+    time_s and time_to_within_s from the robot's first motion; steps_timed_out and
+    step_residuals_mm: the robot-led moves that ended by their timeout, and how far [mm]
+    from its goal each move ended)."""
 
     method: str
     scene: str
@@ -197,6 +199,8 @@ class TrialMetrics:
     peak_ply_strain: float
     placement_error_m: float
     extra: dict[str, float] = field(default_factory=dict)
+    steps_timed_out: int = 0
+    step_residuals_mm: list[float] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-compatible dict; distances become keys like "0.05"."""
@@ -255,6 +259,8 @@ def compute_trial_metrics(
         peak_ply_strain=record.peak_ply_strain,
         placement_error_m=float(at_end),
         extra=dict(record.extra),
+        steps_timed_out=sum(status == "timeout" for status, _ in record.steps),
+        step_residuals_mm=[round(1000.0 * r, 3) for _, r in record.steps],
     )
 
 

@@ -7,6 +7,9 @@ Conventions the trial runner follows:
 - `events` are (time [s], text) pairs. A command the operator said is written
   "say: <words>" (e.g. "say: move forward"); metrics count exactly those as commands.
   Anything else (e.g. "mode: wrist", "tts: moving up") is context, not a command.
+- `steps` are the robot-led moves (a voice step, a segment of the predefined path) as
+  (status, residual [m]): how each ended ("finished", "timeout") and how far the TCP was
+  from its goal then.
 - `failure_reason` is None unless the runner saw the trial fail (timeout, ply torn,
   collision...); whether the TCP settled at the goal is decided by the metrics.
 """
@@ -72,6 +75,7 @@ class TrialRecord:
     peak_ply_strain: float = 0.0
     failure_reason: str | None = None
     extra: dict[str, float] = field(default_factory=dict)
+    steps: list[tuple[str, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         for name in ("method", "scene"):
@@ -112,6 +116,15 @@ class TrialRecord:
             reason = self.failure_reason
             raise RecordError(f"`failure_reason` must be a str or None, got {reason!r}")
         self.extra = {str(k): _finite(v, f"extra[{k!r}]") for k, v in self.extra.items()}
+        steps = []
+        for i, step in enumerate(self.steps):
+            if len(step) != 2 or not isinstance(step[0], str):
+                raise RecordError(f"`steps[{i}]` must be (status, residual_m), got {step!r}")
+            residual = _finite(step[1], f"steps[{i}]")
+            if residual < 0.0:
+                raise RecordError(f"`steps[{i}]` residual must be >= 0, got {residual}")
+            steps.append((step[0], residual))
+        self.steps = steps
 
     @property
     def n_commands(self) -> int:
@@ -134,6 +147,7 @@ class TrialRecord:
             "peak_ply_strain": self.peak_ply_strain,
             "failure_reason": self.failure_reason,
             "extra": dict(self.extra),
+            "steps": [[status, residual] for status, residual in self.steps],
         }
 
     @classmethod
@@ -148,4 +162,5 @@ class TrialRecord:
         if unknown:
             raise RecordError(f"trial record JSON has unknown keys {unknown}")
         d["events"] = [tuple(ev) for ev in d.get("events", [])]
+        d["steps"] = [tuple(st) for st in d.get("steps", [])]
         return cls(**d)

@@ -409,6 +409,33 @@ def _speech_lines(metrics: Sequence[TrialMetrics]) -> list[str]:
     return lines
 
 
+def _step_lines(metrics: Sequence[TrialMetrics]) -> list[str]:
+    """Per cell, the robot-led moves (voice steps, predefined segments): how many ended by
+    their timeout instead of their tolerance, and how far from their goals they ended."""
+    moved = [m for m in metrics if m.step_residuals_mm]
+    if not moved:
+        return []
+    lines = [
+        "",
+        "## Robot-led moves",
+        "",
+        "Per cell, summed over its trials: moves that waited out their timeout instead of "
+        "ending within the controller's tolerance, and the TCP's distance from each move's "
+        "goal at its end (results.json: steps_timed_out, step_residuals_mm per trial).",
+        "",
+        "| Method | Scene | Moves | Timed out | Residual mean [mm] | Residual max [mm] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for method, scene in sorted({(m.method, m.scene) for m in moved},
+                                key=lambda k: cell_key(*k)):
+        cell = [m for m in moved if (m.method, m.scene) == (method, scene)]
+        residuals = [r for m in cell for r in m.step_residuals_mm]
+        lines.append(
+            f"| {method} | {scene} | {len(residuals)} | {sum(m.steps_timed_out for m in cell)} "
+            f"| {np.mean(residuals):.2f} | {max(residuals):.2f} |")
+    return lines
+
+
 def _markdown(
     cells: Sequence[CellSummary],
     metrics: Sequence[TrialMetrics],
@@ -491,6 +518,7 @@ def _markdown(
         f"| {c.peak_ply_strain:.3g} | {1000 * c.placement_error_m:.1f} |"
         for c in cells
     ]
+    lines += _step_lines(metrics)
     lines += _speech_lines(metrics)
     held = sum(ch.holds for ch in checks)
     lines += ["", "## Orderings the paper reports", "", f"{held} of {len(checks)} hold.", ""]

@@ -114,10 +114,13 @@ def node_config_for(cell_cfg: WorkcellConfig, operator: OperatorConfig) -> NodeC
 
 
 class _Recorder:
-    """Samples t, TCP and the estimated end-effector force norm at 100 Hz."""
+    """Samples t, TCP and the estimated end-effector force norm at 100 Hz; notes how each
+    robot-led move ends (every tick, so that none is missed)."""
 
-    def __init__(self, robot: SimRobot, cell: Workcell) -> None:
-        self.robot, self.cell = robot, cell
+    def __init__(self, robot: SimRobot, cell: Workcell, manager: ControllerManager) -> None:
+        self.robot, self.cell, self.manager = robot, cell, manager
+        self.steps: list[tuple[str, float]] = []
+        self._result = manager.last_result
         self.t: list[float] = []
         self.tcp: list[np.ndarray] = []
         self.force: list[float] = []
@@ -127,6 +130,11 @@ class _Recorder:
         self._count = 0
 
     def __call__(self, state: Any, command: Any) -> None:
+        result = self.manager.last_result
+        if result is not self._result:
+            self._result = result
+            if result is not None and result.residual_m is not None:
+                self.steps.append((result.status.value, result.residual_m))
         self._count += 1
         if self._count % SAMPLE_PERIOD_TICKS:
             return
@@ -207,7 +215,7 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
     for tap in taps:
         tap.attach(loop, node, cell)
     loop.pre_tick.append(operator.tick)
-    recorder = _Recorder(robot, cell)
+    recorder = _Recorder(robot, cell, loop.manager)
     loop.observers.append(recorder)
 
     failure = None
@@ -237,6 +245,7 @@ def run_trial(method: str, scene: str, seed: int = 0, *,
         obstacle_contacts=recorder.obstacle_contacts,
         peak_ply_strain=recorder.peak_strain, failure_reason=failure,
         extra={**loop.safety.summary(), **operator.delivery.summary()},
+        steps=recorder.steps,
     )
     metrics = compute_trial_metrics(record)
     result = TrialResult(record, metrics, time.perf_counter() - wall0, loop.time - t0,
