@@ -286,15 +286,16 @@ def test_approach_lifts_over_an_obstacle() -> None:
 
 
 def test_approach_passes_a_via_point_it_is_held_off() -> None:
-    """A taut ply holds the arm off a via point (here a 2 Nm twist): the path goes on within
-    the via tolerances; the goal alone takes the controller's own."""
+    """A taut ply holds the arm off a via point (here a 6 Nm twist, 2 Nm beyond the 4 Nm
+    the joint controller's integral holds on the wrist: 0.04 rad off at rest): the path
+    goes on within the via tolerances; the goal alone takes the controller's own."""
     from comanip.control.motions import quat_angle_between
 
     goal = np.array(NodeConfig().approach_goal_m)
     for via_angle, reaches in ((0.1, True), (0.02, False)):
         loop, node = make_node(NodeConfig(approach_via_angle_tolerance_rad=via_angle))
         say(loop, node, "move close to pick")
-        loop.backend.push((0.0, 0.0, 0.0), (0.0, 0.0, 2.0))
+        loop.backend.push((0.0, 0.0, 0.0), (0.0, 0.0, 6.0))
         motions: list[tuple[object, float]] = []
 
         def watch(s, c, motions=motions, loop=loop, node=node) -> None:

@@ -1,9 +1,15 @@
-"""Joint trajectory controller: effort PD around a joint setpoint, with feed-forward.
+"""Joint trajectory controller: effort PID around a joint setpoint, with feed-forward.
 
-tau = Kp (q_d - q) + Kd (dq_d - dq) + M(q) ddq_d, on top of the robot's gravity
+tau = Kp (q_d - q) + Kd (dq_d - dq) + I + M(q) ddq_d, on top of the robot's gravity
 compensation, with the same per-tick torque-rate limit as the impedance controller so
-that switching to it is bumpless. Gains are the paper's (ROS 2 joint_trajectory_controller
-effort interface on the FR3).
+that switching to it is bumpless. Kp and Kd are the paper's (ROS 2
+joint_trajectory_controller effort interface on the FR3).
+
+I = integral of Ki (q_d - q) dt, clamped to +-INTEGRAL_CLAMP_NM: the load the gravity
+model does not know (the ply's weight and pull on the gripper, 8-15 N) and the joints'
+dry friction (1.1 Nm) would otherwise leave load / Kp of error, 4-5 mm at the TCP, where
+the real FR3 (the payload in its gravity model, a stiffer joint loop) ends well under a
+millimetre off.
 """
 
 from __future__ import annotations
@@ -22,12 +28,29 @@ Array = NDArray[np.float64]
 
 PAPER_KP = (600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0)
 PAPER_KD = (30.0, 30.0, 30.0, 30.0, 10.0, 10.0, 5.0)
+# Ki = Kp / INTEGRAL_TIME_S: the integral takes over a steady load in about this time, so
+# a step's last millimetres close within ~1 s of its trajectory's end. The loop
+# I s^3 + Kd s^2 + Kp s + Ki is stable for Ti > I / Kd: 0.13 s for the largest inertia of
+# joints 1-2 (3.8 kg m^2, the arm stretched out); 0.25 s keeps twice that.
+INTEGRAL_TIME_S = 0.25
+# Anti-windup: the integral torque's bound [Nm]. Above the load it must hold (15 N pulling
+# on the gripper needs up to 7 Nm on joints 1-4 and 2 Nm on the wrist; trials peak at 4.0
+# and 1.4 Nm), small against the torque limits (87 / 12 Nm): a blocked motion pushes
+# with this much more and no more.
+INTEGRAL_CLAMP_NM = (10.0, 10.0, 10.0, 10.0, 4.0, 4.0, 4.0)
+# A joint integrates only while slower than this [rad/s] (a joint motion's "at rest"):
+# learning a moving joint's friction, which reverses at a stop, made the arm rebound at
+# 35 mm/s after a safety stop from 0.2 m/s, where the PD's catch-up is 26 mm/s.
+STILL_RAD_S = 0.02
 
 
 @njit(cache=True, nogil=True)
-def _pd(
+def _pid(
     kp: np.ndarray,
     kd: np.ndarray,
+    ki_dt: np.ndarray,
+    i_max: np.ndarray,
+    integral: np.ndarray,
     q_d: np.ndarray,
     dq_d: np.ndarray,
     ddq_d: np.ndarray,
@@ -35,9 +58,18 @@ def _pd(
     dq: np.ndarray,
     tau: np.ndarray,
 ) -> bool:
-    """tau = kp (q_d - q) + kd (dq_d - dq); returns whether ddq_d has a non-zero entry."""
+    """tau = kp (q_d - q) + kd (dq_d - dq) + integral; returns whether ddq_d has a non-zero
+    entry. A joint's integral advances by ki dt (q_d - q), clamped to +-i_max, while the
+    joint is still (|dq| < STILL_RAD_S): a load shows as a standing error, while a moving
+    joint's error is tracking lag and friction, which reverse when it stops."""
     for i in range(7):
-        tau[i] = kp[i] * (q_d[i] - q[i]) + kd[i] * (dq_d[i] - dq[i])
+        e = q_d[i] - q[i]
+        acc = integral[i] + ki_dt[i] * e
+        # False for a NaN: a non-finite state leaves the integral as it was.
+        if abs(dq[i]) < STILL_RAD_S and math.isfinite(acc):
+            acc = acc if acc > -i_max[i] else -i_max[i]
+            integral[i] = acc if acc < i_max[i] else i_max[i]
+        tau[i] = kp[i] * e + kd[i] * (dq_d[i] - dq[i]) + integral[i]
     for i in range(7):
         if ddq_d[i] != 0.0:
             return True
@@ -91,12 +123,26 @@ class JointTrajectoryController:
         kd: ArrayLike = PAPER_KD,
         arm: ArmModel | None = None,
         max_torque_delta: float = 1.0,
+        *,
+        integral_time_s: float | None = INTEGRAL_TIME_S,
+        integral_clamp: ArrayLike = INTEGRAL_CLAMP_NM,
+        dt: float = 0.001,
     ) -> None:
         self.kp = np.asarray(kp, dtype=np.float64)
         self.kd = np.asarray(kd, dtype=np.float64)
-        for name, gains in (("kp", self.kp), ("kd", self.kd)):
+        # None: no integral action (a plain PD).
+        if integral_time_s is not None and not integral_time_s > 0.0:
+            raise ValueError(f"`integral_time_s` must be > 0 s or None, got {integral_time_s}")
+        if not dt > 0.0:
+            raise ValueError(f"`dt` must be > 0 s, got {dt}")
+        self.integral_clamp = np.asarray(integral_clamp, dtype=np.float64)
+        self.integral = np.zeros(7)  # I [Nm]
+        for name, gains in (("kp", self.kp), ("kd", self.kd),
+                            ("integral_clamp", self.integral_clamp)):
             if gains.shape != (7,) or np.any(gains < 0) or not np.all(np.isfinite(gains)):
                 raise ValueError(f"`{name}` must be 7 finite gains >= 0, got {gains.tolist()}")
+        ki = 0.0 if integral_time_s is None else 1.0 / integral_time_s
+        self.ki_dt = self.kp * (ki * dt)  # the integral's increment per tick and rad
         if not max_torque_delta > 0.0:
             raise ValueError(f"`max_torque_delta` must be > 0 Nm, got {max_torque_delta}")
         self.max_torque_delta = float(max_torque_delta)
@@ -110,12 +156,19 @@ class JointTrajectoryController:
         self._m = np.zeros((7, 7))
 
     def activate(self, state: RobotState, last_tau: ArrayLike) -> None:
-        """Hold the measured configuration; the torque starts from the last command."""
+        """Hold the measured configuration; the torque starts from the last command.
+
+        The integral starts at the last command (clamped): at rest that is the load the
+        last controller held, so the arm neither sags nor jumps while it would refill."""
         self.hold(state.q)
         self._tau[:] = np.asarray(last_tau, dtype=np.float64)
+        np.clip(self._tau, -self.integral_clamp, self.integral_clamp, out=self.integral)
+        if not np.all(np.isfinite(self.integral)):
+            self.integral[:] = 0.0
 
     def hold(self, q: ArrayLike) -> None:
-        """Hold q at rest."""
+        """Hold q at rest. The integral stays: it is the load, which a new setpoint
+        does not change (a reset would give back the steady-state error at every step)."""
         self.set_setpoint(q, np.zeros(7), np.zeros(7))
 
     def set_setpoint(self, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> None:
@@ -138,8 +191,8 @@ class JointTrajectoryController:
     def compute(self, state: RobotState, out: Array) -> Array:
         """Commanded torque for the measured state, rate-limited against the last command."""
         tau = self._scratch
-        accelerating = _pd(self.kp, self.kd, self.q_d, self.dq_d, self.ddq_d, state.q,
-                           state.dq, tau)
+        accelerating = _pid(self.kp, self.kd, self.ki_dt, self.integral_clamp, self.integral,
+                            self.q_d, self.dq_d, self.ddq_d, state.q, state.dq, tau)
         if self.arm is not None and accelerating:
             self.arm._update_q(state.q)
             self.arm.mass_matrix(out=self._m)

@@ -168,7 +168,7 @@ class ControllerManager:
     ) -> None:
         self.arm = ArmModel()
         self.impedance = impedance or CartesianImpedanceController()
-        self.joint = joint or JointTrajectoryController(arm=ArmModel())
+        self.joint = joint or JointTrajectoryController(arm=ArmModel(), dt=dt)
         self.dt = dt
         self.ik = DifferentialIK(self.arm, dt)
         self._check_name(active)
