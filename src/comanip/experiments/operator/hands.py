@@ -143,9 +143,11 @@ class Hands:
         return self.ply_length_m + self.cfg.pull_force_n / self.arm_stiffness
 
     def take_up(self, state: RobotState) -> None:
-        """Before the trial: hold the far corners with the carrying slack."""
+        """Before the trial: take hold of the far corners where the flat sheet puts them
+        (at its rest length from the gripper edge); the carrying slack comes with the
+        first movement, at the hands' speed."""
         self.edge_yaw(state)
-        self.set(*self.holding(state.tcp_position, self.carry_reach(), 0.0), limit=False)
+        self.set(*self.holding(state.tcp_position, self.ply_length_m, 0.0), limit=False)
 
     def carry(self, edge: Array) -> None:
         """Carry the sheet with its gripper edge at `edge`."""

@@ -99,7 +99,7 @@ class Operator:
             self.hands.carry(self.plan.anchor)
 
     def take_up(self, state: RobotState) -> None:
-        """Before the trial: hold the far corners with the carrying slack."""
+        """Before the trial: take hold of the far corners where the flat sheet puts them."""
         self.hands.take_up(state)
 
     # --- the tick ---------------------------------------------------------------------------
