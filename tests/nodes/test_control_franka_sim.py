@@ -12,20 +12,17 @@ here the stall that trips franky's watchdog is real (SIGSTOP of the control proc
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import signal
 import socket
-import subprocess
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import pytest
+from tests.nodes.node_process import NodeProcess
 
 from comanip.coordinator.config import NodeConfig
 from comanip.core import topics
@@ -54,41 +51,6 @@ def port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-class Node:
-    """A `comanip node ROLE` subprocess; its stdout lines are collected by a thread."""
-
-    def __init__(self, role: str, port: int, *args: str) -> None:
-        endpoint = f"tcp/127.0.0.1:{port}"
-        where = ["--listen", endpoint] if role == "control" else ["--connect", endpoint]
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "comanip.cli", "node", role, *where, *args],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        stdout: IO[str] | None = self.proc.stdout
-        assert stdout is not None
-        for line in stdout:
-            self.lines.append(line)
-
-    def json(self) -> list[dict[str, Any]]:
-        """The JSON lines printed so far."""
-        return [json.loads(line) for line in list(self.lines) if line.startswith("{")]
-
-    def finish(self, timeout_s: float = 20.0) -> int:
-        """Wait for the exit (killing it past timeout_s); the exit code."""
-        try:
-            self.proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-        self._reader.join(5.0)
-        return self.proc.returncode
 
 
 REFLEX = "the robot stopped: "  # the coordinator's report of a reflex
@@ -185,9 +147,9 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
     stall's."""
     # The coordinator first: its start-up (imports, its controller node's warm-up: a few
     # seconds of a core) is over when the control process starts its motion.
-    coordinator = Node("coordinator", port, "--clock", "wall")
+    coordinator = NodeProcess("coordinator", port, "--clock", "wall")
     time.sleep(START_S)
-    control = Node("control", port, "--robot", "franka", "--robot-ip", franky_sim.address,
+    control = NodeProcess("control", port, "--robot", "franka", "--robot-ip", franky_sim.address,
                    "--clock", "wall", "--realtime", "ignore")
     me = Perception(port)
     try:
@@ -280,13 +242,13 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
 
         me.part(up)
         coordinator.proc.send_signal(signal.SIGINT)  # Ctrl+C: it ends the session for all
-        assert coordinator.finish() == 0 and control.finish() == 0
+        coordinator.finish(20.0)
+        control.finish(20.0)
+        assert coordinator.proc.returncode == 0 and control.proc.returncode == 0
     finally:
         me.bus.close()
         for node in (control, coordinator):
-            if node.proc.poll() is None:
-                node.proc.kill()
-            node.finish()
+            node.close()
     final = next(e["exit"] for e in control.json() if "exit" in e)
     assert final["shutdown"] == "coordinator finished" and final["holding"] is None
     holds = [(e["hold"], e["t"]) for e in control.json() if "hold" in e]
@@ -300,9 +262,10 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
 def test_a_bad_address_is_refused_by_the_control_node(port: int) -> None:
     """Runs on neither: no robot answers. The process says what to check and exits 2."""
     pytest.importorskip("franky")
-    node = Node("control", port, "--robot", "franka", "--robot-ip", "127.0.77.254",
+    node = NodeProcess("control", port, "--robot", "franka", "--robot-ip", "127.0.77.254",
                 "--clock", "wall", "--realtime", "ignore")
-    assert node.finish(60.0) == 2
-    text = "".join(node.lines)
+    node.finish(60.0)
+    assert node.proc.returncode == 2
+    text = node.stderr()
     assert ("comanip node: no FR3 reachable at '127.0.77.254': port 1337 refused the "
             "connection; check the IP and that FCI is enabled in Desk") in text

@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tests.nodes.node_process import ScriptedBus
 
 from comanip.control.manager import ControllerManager
 from comanip.control.snapshot import setpoint_of
 from comanip.core import topics
-from comanip.core.bus import LocalBus
 from comanip.core.messages import SafetyEvent, Shutdown
 from comanip.nodes.control import ControlNode
 
@@ -26,24 +26,6 @@ def load_fake_franky() -> Any:
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
-
-
-class ScriptedBus(LocalBus):
-    """The in-process bus with the ZenohBus extras; spin() runs the test's script."""
-
-    def __init__(self, script: Any) -> None:
-        super().__init__()
-        self.script = script
-
-    def spin(self, timeout_s: float = 0.0) -> int:
-        self.script()
-        return 0
-
-    def watch(self, on_change: Any) -> None:
-        pass
-
-    def announce(self) -> None:
-        pass
 
 
 def test_reflex_is_announced_recovered_and_held_until_the_coordinator_stopped() -> None:

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import json
-import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, Any
 
 from tests.conftest import require
+from tests.nodes.node_process import NodeProcess
 
 from comanip.coordinator.script import parse_script
 from comanip.core import topics
@@ -36,66 +32,21 @@ SCRIPT = """\
 """
 
 
-class Node:
-    """A `comanip node ROLE` subprocess whose stdout is read line by line."""
-
-    def __init__(self, role: str, port: int, *args: str) -> None:
-        endpoint = f"tcp/127.0.0.1:{port}"
-        where = ["--listen", endpoint] if role == "control" else ["--connect", endpoint]
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "comanip.cli", "node", role, *where, *args],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-        )
-        self.lines: list[str] = []
-
-    @property
-    def stdout(self) -> IO[str]:
-        assert self.proc.stdout is not None
-        return self.proc.stdout
-
-    def read_until(self, text: str, timeout_s: float = 60.0) -> str:
-        """Read stdout lines until one contains text (that line)."""
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            line = self.stdout.readline()
-            if not line:
-                break
-            self.lines.append(line)
-            if text in line:
-                return line
-        raise AssertionError(f"no {text!r} in {self.lines[-5:]}; stderr: {self.stderr()}")
-
-    def finish(self, timeout_s: float = 60.0) -> list[dict[str, Any]]:
-        """Wait for the exit; the JSON lines it printed."""
-        out, _ = self.proc.communicate(timeout=timeout_s)
-        self.lines.extend(out.splitlines(keepends=True))
-        return [json.loads(line) for line in self.lines if line.startswith("{")]
-
-    def stderr(self) -> str:
-        if self.proc.poll() is None:
-            return "(running)"
-        assert self.proc.stderr is not None
-        return self.proc.stderr.read()[-2000:]
-
-
 @contextmanager
-def nodes(script: str, tmp_path: Path, port: int) -> Iterator[dict[str, Node]]:
+def nodes(script: str, tmp_path: Path, port: int) -> Iterator[dict[str, NodeProcess]]:
     """control, coordinator (synced to perception, until idle) and perception running a script."""
     path = tmp_path / "script.txt"
     path.write_text(script)
     started = {
-        "control": Node("control", port),
-        "coordinator": Node("coordinator", port, "--sync", "perception", "--until-idle"),
-        "perception": Node("perception", port, "--script", str(path)),
+        "control": NodeProcess("control", port),
+        "coordinator": NodeProcess("coordinator", port, "--sync", "perception", "--until-idle"),
+        "perception": NodeProcess("perception", port, "--script", str(path)),
     }
     try:
         yield started
     finally:
         for node in started.values():
-            if node.proc.poll() is None:
-                node.proc.kill()
-                node.proc.wait()
+            node.close()
 
 
 def test_three_processes_equal_one(tmp_path: Path, port: int) -> None:
@@ -137,8 +88,8 @@ class OvertakenPerception(PerceptionNode):
 
 def test_clock_waits_for_inputs_an_ack_overtook(tmp_path: Path, port: int) -> None:
     script = "0 move forward\n1.5 close the gripper\n"
-    control = Node("control", port)
-    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
+    control = NodeProcess("control", port)
+    coordinator = NodeProcess("coordinator", port, "--sync", "perception", "--until-idle")
     bus = ZenohBus(TransportConfig(connect=(f"tcp/127.0.0.1:{port}",)), "perception")
     try:
         perception = OvertakenPerception(bus, parse_script(script))
@@ -148,8 +99,7 @@ def test_clock_waits_for_inputs_an_ack_overtook(tmp_path: Path, port: int) -> No
     finally:
         bus.close()
         for node in (control, coordinator):
-            if node.proc.poll() is None:
-                node.proc.kill()
+            node.close()
     alone = run_script(parse_script(script))
     assert out[-1]["summary"]["replies"] == alone["replies"]
     closing = next(r for r in alone["replies"] if r["text"] == "closing the gripper")
@@ -205,17 +155,16 @@ def test_spoken_commands_reach_the_robot_over_zenoh(tmp_path: Path, port: int) -
     audio = np.concatenate([in_room(said, rng), noise_floor(SAMPLE_RATE, rng).astype(np.int16)])
     wav = write_wav(tmp_path / "said.wav", audio)
     speech_end = 0.3 + speech_bounds(said)[1]
-    control = Node("control", port)
-    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
-    perception = Node("perception", port, "--audio", str(wav))
+    control = NodeProcess("control", port)
+    coordinator = NodeProcess("coordinator", port, "--sync", "perception", "--until-idle")
+    perception = NodeProcess("perception", port, "--audio", str(wav))
     try:
         out = coordinator.finish()
         control.finish()
         perception.finish()
     finally:
         for node in (control, coordinator, perception):
-            if node.proc.poll() is None:
-                node.proc.kill()
+            node.close()
     assert coordinator.proc.returncode == 0, coordinator.stderr()
     assert any("heard 'move backwards': submitted" in line for line in perception.lines)
     replies = out[-1]["summary"]["replies"]
@@ -236,9 +185,9 @@ def test_the_camera_of_the_perception_process_steers_the_robot(tmp_path: Path,
     script = tmp_path / "script.txt"
     script.write_text("0.2 activate compliance controller\n0.5 follow my hand\n"
                       "3.5 stop following\n")
-    control = Node("control", port)
-    coordinator = Node("coordinator", port, "--sync", "perception", "--until-idle")
-    perception = Node("perception", port, "--script", str(script), "--camera", "sim",
+    control = NodeProcess("control", port)
+    coordinator = NodeProcess("coordinator", port, "--sync", "perception", "--until-idle")
+    perception = NodeProcess("perception", port, "--script", str(script), "--camera", "sim",
                       "--camera-seconds", "3.5")
     try:
         out = coordinator.finish(timeout_s=180)
@@ -246,8 +195,7 @@ def test_the_camera_of_the_perception_process_steers_the_robot(tmp_path: Path,
         seen = perception.finish()
     finally:
         for node in (control, coordinator, perception):
-            if node.proc.poll() is None:
-                node.proc.kill()
+            node.close()
     assert coordinator.proc.returncode == 0, coordinator.stderr()
     sight = next(line["sight"] for line in seen if "sight" in line)
     assert sight["frames"] == 106  # 30 Hz over 0-3.5 s
