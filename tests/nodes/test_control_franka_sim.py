@@ -22,11 +22,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from tests.nodes.node_process import NodeProcess
+from tests.nodes.node_process import NodeProcess, ScriptedBus
 
+from comanip.control.manager import ControllerManager
+from comanip.control.snapshot import setpoint_of
 from comanip.coordinator.config import NodeConfig
 from comanip.core import topics
-from comanip.core.messages import CommandRequest, Reply, RobotStateSample, WristPose
+from comanip.core.messages import CommandRequest, Reply, RobotStateSample, Shutdown, WristPose
+from comanip.nodes.control import ControlNode
 
 pytest.importorskip("zenoh")
 
@@ -51,6 +54,34 @@ def port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def test_the_control_node_leaves_the_pace_to_the_robot(franky_sim: Any) -> None:
+    """The robot's clock runs while the control process starts (warm-up, Zenoh), so robot
+    time is ahead of the node's start on the wall clock. The robot paces the loop itself
+    (sense() waits for its next state): a node that slept to line the two clocks up
+    stopped the torque past franky's 50 ms watchdog at its first ticks, and again and
+    again while the gap decayed (issue #29). In-process, with a coordinator's setpoints."""
+    from comanip.robot.franka import FrankaRobot
+
+    robot = FrankaRobot(franky_sim.address, realtime="ignore")
+    try:
+        coordinator = ControllerManager(dt=0.001, active="position")
+        coordinator.switch("position", robot.state)
+
+        def script() -> None:
+            if node.ticks == 300:
+                bus.publish(topics.SHUTDOWN, Shutdown(robot.state.t, "test over"))
+            bus.publish(topics.SETPOINT, setpoint_of(coordinator, node.ticks, robot.state.t, []))
+
+        bus = ScriptedBus(script)
+        node = ControlNode(bus, robot, clock="wall", emit=lambda _: None)
+        time.sleep(0.5)  # the rest of the node's start-up; the robot's clock runs on
+        final = node.run()
+    finally:
+        robot.close()
+    assert final["reflexes"] == 0 and final["shutdown"] == "test over", final
+    assert final["holding"] is None and final["tcp_speed"] < 1e-2
 
 
 REFLEX = "the robot stopped: "  # the coordinator's report of a reflex

@@ -47,8 +47,10 @@ class ControlNode:
         self.bus, self.backend, self.clock = bus, backend, clock
         self.follower = SetpointFollower(backend.dt, backend.tau_max, safety)
         self.stale_ticks = max(1, round(stale_s / backend.dt))
-        # A simulated robot on the wall clock runs at real time; a real one paces itself.
-        self.pace = clock == "wall" if pace is None else pace
+        # A simulated robot on the wall clock is paced here, to real time. A real robot
+        # (wall_clock) paces the loop itself: its sense() waits for the robot's next state,
+        # and a sleep on top only delays the torque (franky's 50 ms watchdog).
+        self.pace = (clock == "wall" and not backend.wall_clock) if pace is None else pace
         self.emit = emit or (lambda data: print(json.dumps(data), flush=True))
         self.setpoint: ControllerSetpoint | None = None
         self.shutdown: str | None = None
@@ -166,7 +168,7 @@ class ControlNode:
                 except RobotReflexError as exc:
                     self._reflex(state, exc)
                 self.ticks += 1
-                if self.pace or self.holding is not None:
+                if self.pace or (self.holding is not None and not backend.wall_clock):
                     # Holding in simulation: the robot keeps being held in real time.
                     ahead = (backend.time - t0) - (time.monotonic() - wall0)
                     if ahead > 0:
