@@ -85,11 +85,6 @@ def test_the_control_node_leaves_the_pace_to_the_robot(franky_sim: Any) -> None:
 
 
 REFLEX = "the robot stopped: "  # the coordinator's report of a reflex
-START_S = 6.0  # the coordinator's start-up on a busy 2-core machine
-
-
-class Interrupted(AssertionError):
-    """A reflex stopped the robot while a part of the scenario ran."""
 
 
 class Perception:
@@ -103,13 +98,14 @@ class Perception:
         self.sample: RobotStateSample | None = None
         self.replies: list[Reply] = []
         self.seen: list[tuple[float, str, str]] = []
-        self.reruns = 0
+        self.speeds: list[tuple[float, float]] = []  # (robot time, TCP speed) of every state
         self.bus.subscribe(topics.ROBOT_STATE, self._on_sample)
         self.bus.subscribe(topics.REPLIES, self.replies.append)
         self.bus.announce()
 
     def _on_sample(self, sample: RobotStateSample) -> None:
         self.sample = sample
+        self.speeds.append((sample.t, float(np.linalg.norm(sample.jacobian[:3] @ sample.dq))))
         key = (sample.gripper_status, sample.gripper_message)
         if not self.seen or self.seen[-1][1:] != key:
             self.seen.append((sample.t, *key))
@@ -136,52 +132,28 @@ class Perception:
             raise AssertionError(f"no {what} within {timeout_s} s; replies: {said}; {self.seen}")
 
     def say(self, text: str, reply: str, timeout_s: float = 30.0) -> Reply:
-        """Publish a command; the first reply `reply` that comes after it (Interrupted when
-        a reflex report comes first)."""
+        """Publish a command; the first reply `reply` that comes after it (failing at once
+        when a reflex report comes first)."""
         seen, reflexes = len(self.replies), len(self.reflexes())
         self.bus.publish(topics.COMMANDS, CommandRequest(time.monotonic(), text=text))
         self.wait(lambda: any(r.text == reply for r in self.replies[seen:])
                   or len(self.reflexes()) > reflexes, timeout_s, reply)
-        if len(self.reflexes()) > reflexes:
-            raise Interrupted(f"a reflex during {text!r}: {self.reflexes()[-1]}")
+        assert len(self.reflexes()) == reflexes, f"a reflex during {text!r}: {self.reflexes()}"
         return next(r for r in self.replies[seen:] if r.text == reply)
 
     def settle(self, seconds: float) -> None:
         self.bus.wait_until(lambda: False, seconds)
 
-    def part(self, run: Callable[[], None], tries: int = 3) -> None:
-        """Run a part of the scenario; when a reflex stopped the robot during it (on a
-        busy machine: see the test), wait for the hold and run it again."""
-        for attempt in range(tries):
-            reflexes = len(self.reflexes())
-            try:
-                run()
-                return
-            except AssertionError:
-                if len(self.reflexes()) == reflexes or attempt == tries - 1:
-                    raise
-            self.reruns += 1
-            self.wait(lambda: self.replies[-1].text == "stopped, holding", 10.0, "hold")
-            self.settle(0.5)
-
-
-@pytest.mark.skipif(
-    os.environ.get("COMANIP_FRANKY_NODE_TEST") != "1",
-    reason="opt-in (COMANIP_FRANKY_NODE_TEST=1): on a 2-core machine the control process "
-           "misses franky's 50 ms torque watchdog again and again after its start (issue #29)")
+@pytest.mark.slow
 def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> None:
-    """On a busy machine libfranka's thread, which is not real-time with --realtime
-    ignore, can be starved past franky's 50 ms watchdog: the robot stops and the reflex
-    path handles it, as at the robot. A part of the scenario such a stop interrupted runs
-    again (up to twice); the stop must not come at the first torque (the kernels are
-    warm before the motion starts), and there may be at most 3 of them besides the
-    stall's."""
-    # The coordinator first: its start-up (imports, its controller node's warm-up: a few
-    # seconds of a core) is over when the control process starts its motion.
+    """The whole system on franky-sim: "move forward", STOP, the gripper, wrist following,
+    and a stall past franky's watchdog (SIGSTOP), which is the only reflex: the robot
+    paces the control loop (no stop at the first torque, none from the machine's load)."""
+    # Started together, as a user would: the coordinator's start-up (imports, its warm-up:
+    # a few seconds of a core) overlaps the control process's, and its torque motion.
     coordinator = NodeProcess("coordinator", port, "--clock", "wall")
-    time.sleep(START_S)
     control = NodeProcess("control", port, "--robot", "franka", "--robot-ip", franky_sim.address,
-                   "--clock", "wall", "--realtime", "ignore")
+                          "--clock", "wall", "--realtime", "ignore")
     me = Perception(port)
     try:
         me.wait(lambda: me.sample is not None, 90.0, "robot state")
@@ -200,13 +172,12 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
             before = me.tcp
             me.say("move left 30 cm", "moving left thirty centimeters")
             me.wait(lambda: me.speed > 0.05, 10.0, "motion")
-            assert me.sample is not None
-            stop_at, wall_at = me.sample.t, time.monotonic()
-            me.say("stop", "stopping")
+            # From the coordinator taking the STOP (its reply's robot time) to the first state
+            # at rest: this process's own lag behind the states, under load, is not the robot's.
+            stop_at = me.say("stop", "stopping").t
             me.wait(lambda: me.speed < 0.01, 5.0, "rest")
-            assert me.sample is not None
-            stopped_s, stopped_wall_s = me.sample.t - stop_at, time.monotonic() - wall_at
-            assert stopped_s < 0.3, (stopped_s, stopped_wall_s)
+            rest_at = next(t for t, speed in me.speeds if t > stop_at and speed < 0.01)
+            assert rest_at - stop_at < 0.3, (stop_at, rest_at)
             me.wait(lambda: me.replies[-1].text == "stopped, holding", 5.0, "stopped")
             assert 0.01 < (me.tcp - before)[1] < 0.25  # well short of the 30 cm
 
@@ -235,8 +206,7 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
                 if halfway is None and t >= 0.8:
                     halfway = me.tcp - home
                 me.settle(1 / 30)
-            if len(me.reflexes()) > reflexes:
-                raise Interrupted("a reflex while following")
+            assert len(me.reflexes()) == reflexes, me.reflexes()
             followed = me.tcp - home
             assert halfway is not None and 0.01 < halfway[1] < 0.07, halfway  # on its way
             # At the hand's offset up to what the follower's soft spring (50 N/m) leaves
@@ -244,23 +214,28 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
             assert np.linalg.norm(followed - travel) < 0.03, followed
             me.say("stop following", "stopping wrist following")
 
-        me.part(forward)
-        me.part(stop)
-        me.part(gripper)
+        forward()
+        stop()
+        gripper()
         me.say("activate compliance controller", "changing controller succeeded")
         me.settle(0.3)
-        me.part(follow)
+        follow()
         me.say("activate position controller", "changing controller succeeded")
 
         # A stall longer than franky's watchdog: the control process stopped for 0.4 s of
-        # wall time (the simulator's clock advances 0.15-0.35 s meanwhile; the coordinator
-        # gives the control process up after 0.5 s without a state). The reflex path
-        # reports it, recover() clears it, and the next command works.
+        # wall time (the coordinator gives it up after 0.5 s without a state). The
+        # watchdog counts robot time, which the simulator advances by 0.15-0.35 s
+        # meanwhile, and by under 50 ms when other jobs starve it: then nothing tripped,
+        # and the stall comes again. The reflex path reports it, recover() clears it, and
+        # the next command works.
         reflexes = len(me.reflexes())
-        os.kill(control.proc.pid, signal.SIGSTOP)
-        time.sleep(0.4)
-        os.kill(control.proc.pid, signal.SIGCONT)
-        me.wait(lambda: len(me.reflexes()) > reflexes, 10.0, "reflex report")
+        for _ in range(3):
+            os.kill(control.proc.pid, signal.SIGSTOP)
+            time.sleep(0.4)
+            os.kill(control.proc.pid, signal.SIGCONT)
+            if me.bus.wait_until(lambda: len(me.reflexes()) > reflexes, 5.0):
+                break
+        assert len(me.reflexes()) == reflexes + 1, me.reflexes()
         assert "TorqueSignalTimeoutException" in me.reflexes()[reflexes]
         me.wait(lambda: me.replies[-1].text == "stopped, holding", 10.0, "hold after it")
         me.settle(0.5)
@@ -271,7 +246,7 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
             me.settle(0.3)
             assert abs((me.tcp - before)[2] - 0.05) < 0.005
 
-        me.part(up)
+        up()
         coordinator.proc.send_signal(signal.SIGINT)  # Ctrl+C: it ends the session for all
         coordinator.finish(20.0)
         control.finish(20.0)
@@ -284,10 +259,8 @@ def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> No
     assert final["shutdown"] == "coordinator finished" and final["holding"] is None
     holds = [(e["hold"], e["t"]) for e in control.json() if "hold" in e]
     stops = [t for why, t in holds if why == "the robot stopped (reflex)"]
-    assert holds[0][0] == "waiting for the coordinator" and len(stops) == final["reflexes"]
-    assert not stops or stops[0] > holds[0][1] + 0.05, holds  # not at the first torque
-    assert 1 <= final["reflexes"] <= 4, holds
-    assert all("TorqueSignalTimeoutException" in text for text in me.reflexes())
+    assert holds[0][0] == "waiting for the coordinator", holds
+    assert final["reflexes"] == len(stops) == len(me.reflexes()) == 1, holds  # the stall's
 
 
 def test_a_bad_address_is_refused_by_the_control_node(port: int) -> None:
