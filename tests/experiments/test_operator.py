@@ -116,8 +116,8 @@ def test_a_trial_does_not_depend_on_the_hands_rate() -> None:
     """Compliance (the person pulls the zero-stiffness arm through the sheet: the method
     most sensitive to how the hands move) with the hands re-aimed at 1 kHz and at 500 Hz.
     The band is the one the co-simulation is held to against one world: 5 % on time, 3 %
-    on path (measured: 15.34 s / 1.037 m against 14.99 s / 1.020 m; seed 1 at 500 Hz
-    gives 14.84 s / 0.997 m)."""
+    on path (measured: 14.95 s / 1.022 m at 1 kHz against 15.10 s / 1.027 m at 500 Hz;
+    seed 1 at 500 Hz gives 15.08 s / 1.006 m)."""
     cfg = load_operator_config()
     results = [run_trial("compliance", "no_obstacle", 0,
                          operator_config=dataclasses.replace(cfg, hand_rate_hz=rate)).metrics
