@@ -382,14 +382,16 @@ _check_language()
 # --- derived: grammar, canonical phrases, examples ---------------------------------------------
 
 
-def jsgf_grammar() -> str:
-    """The speech grammar in JSGF for pocketsphinx; its public rule is <command>."""
+def jsgf_grammar(typed: bool = False) -> str:
+    """The speech grammar in JSGF for pocketsphinx; its public rule is <command>. `typed`
+    adds the forms that are only typed ("cm", "metres", any number of metres): a
+    transcriber writes them too."""
     lines = ["#JSGF V1.0;", "", "grammar comanip;", "", f"public <command> = {to_jsgf(WRAPPER)};"]
     for rule in RULES.values():
         if rule.builtin is not None:
             lines += [f"<{name}> = {expansion};" for name, expansion in rule.builtin.jsgf]
         else:
-            spoken = " | ".join(to_jsgf(f.pattern) for f in rule.forms if f.spoken)
+            spoken = " | ".join(to_jsgf(f.pattern) for f in rule.forms if f.spoken or typed)
             lines.append(f"<{rule.name}> = {spoken};")
     return "\n".join(lines) + "\n"
 

@@ -34,9 +34,10 @@ _PUBLIC = re.compile(r"^public <command> = ", re.MULTILINE)
 _RULE = re.compile(r"^(?:public\s+)?<[a-z_]+>\s*=\s*(.*);\s*$")
 
 
-def speech_jsgf() -> str:
-    """The JSGF grammar the recogniser searches; its public rule is <utterance>."""
-    text = jsgf_grammar()
+def speech_jsgf(typed: bool = False) -> str:
+    """The JSGF grammar the recogniser searches; its public rule is <utterance>. `typed`:
+    with the typed-only forms (see `jsgf_grammar`)."""
+    text = jsgf_grammar(typed)
     if len(_PUBLIC.findall(text)) != 1:
         raise GrammarError("the language's JSGF no longer has one 'public <command> = ' rule")
     answers, chatter = " | ".join(ANSWERS), " | ".join(CHATTER)

@@ -36,6 +36,8 @@ class Recognition:
     # The utterance's speech over the stream's noise floor [dB], where a SpeechPipeline
     # heard it (None: not known, as for a single clip)
     snr_db: float | None = None
+    # What the recogniser's confidence was computed from (name, value), for calibration
+    features: tuple[tuple[str, float], ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready dict: text, command (dict or None), confidence, rejected, latency_ms..."""
@@ -51,6 +53,7 @@ class Recognition:
             "decode_ms": round(self.decode_ms, 1),
             "snr_db": (round(self.snr_db, 1) if self.snr_db is not None
                        and math.isfinite(self.snr_db) else None),
+            "features": {k: round(v, 3) for k, v in self.features},
         }
 
 

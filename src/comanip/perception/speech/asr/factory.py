@@ -1,4 +1,4 @@
-"""A recogniser by name: pocketsphinx, whisper, or pocketsphinx checked by whisper."""
+"""A recogniser by name: pocketsphinx, whisper, Moonshine, or pocketsphinx with either."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from pathlib import Path
 
 from comanip.errors import MissingDependencyError
 from comanip.perception.speech.asr.base import Recogniser
+from comanip.perception.speech.asr.combined import CombinedRecogniser
+from comanip.perception.speech.asr.moonshine import MoonshineConfig, MoonshineRecogniser
 from comanip.perception.speech.asr.sphinx import PocketsphinxRecogniser
 from comanip.perception.speech.asr.sphinx_config import PocketsphinxConfig
 from comanip.perception.speech.asr.verified import VerifiedRecogniser
@@ -17,20 +19,29 @@ from comanip.perception.speech.asr.whisper import (
 )
 from comanip.perception.speech.audio import SpeechError
 
-BACKENDS = ("pocketsphinx", "whisper", "pocketsphinx+whisper")
+BACKENDS = ("pocketsphinx", "whisper", "pocketsphinx+whisper", "moonshine",
+            "pocketsphinx+moonshine")
 
 
 def make_recogniser(backend: str = "pocketsphinx", whisper_model: str | Path | None = None,
                     cpu_threads: int = 0,
-                    frequency_warps: Sequence[float] | None = None) -> Recogniser:
-    """A recogniser by name (BACKENDS); whisper's model defaults to the packaged tiny.en;
-    `frequency_warps` are pocketsphinx's candidates (PocketsphinxConfig's by default)."""
+                    frequency_warps: Sequence[float] | None = None,
+                    moonshine_model: str | Path | None = None) -> Recogniser:
+    """A recogniser by name (BACKENDS); whisper's model defaults to the packaged tiny.en,
+    Moonshine's to the packaged base; `frequency_warps` are pocketsphinx's candidates
+    (PocketsphinxConfig's by default)."""
     if backend not in BACKENDS:
         raise SpeechError(f"unknown speech backend {backend!r}; known: {', '.join(BACKENDS)}")
     sphinx = PocketsphinxConfig() if frequency_warps is None else PocketsphinxConfig(
         frequency_warps=tuple(frequency_warps))
     if backend == "pocketsphinx":
         return PocketsphinxRecogniser(sphinx)
+    if backend in ("moonshine", "pocketsphinx+moonshine"):
+        moonshine = MoonshineRecogniser(MoonshineConfig(
+            str(moonshine_model) if moonshine_model else None, threads=max(1, cpu_threads)))
+        if backend == "moonshine":
+            return moonshine
+        return CombinedRecogniser(PocketsphinxRecogniser(sphinx), moonshine)
     model = whisper_model or packaged_whisper_model()
     if model is None:
         raise MissingDependencyError(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,12 @@ from comanip.perception.speech.grammar import (
 )
 
 _DEFAULT_WIP = 0.65  # pocketsphinx's word insertion penalty, under which confidence was set
+
+
+def _logit(p: float) -> float:
+    """The log-odds of a confidence, bounded (a confidence of 0 or 1 is a bound, not a fact)."""
+    p = min(max(p, 1e-6), 1.0 - 1e-6)
+    return math.log(p / (1.0 - p))
 
 
 def _pocketsphinx() -> Any:
@@ -248,6 +255,7 @@ class PocketsphinxRecogniser:
         self._open, self._unsettled = False, (judged, confidence, llr if whole else None)
         rec = judge(text, confidence, self.cfg.reject_below, self._samples / SAMPLE_RATE,
                     meaning)
+        rec = replace(rec, features=(("ps_logit", _logit(confidence)),))
         latency = time.perf_counter() - t0
         return with_times(rec, 1000 * latency, 1000 * (latency + self._work_s))
 
