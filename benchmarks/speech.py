@@ -8,8 +8,12 @@ through the endpointer and the recogniser as a microphone would deliver it. Also
 "stop" spoken while the simulated robot moves, to the robot decelerating.
 
     .venv/bin/python benchmarks/speech.py [--quick] [--jobs N]
-        [--backend pocketsphinx|whisper|pocketsphinx+whisper] [--whisper-model DIR]
-        [--warp W [W ...]] [--noise-suppression LEVEL]
+        [--backend pocketsphinx|whisper|pocketsphinx+whisper|moonshine|pocketsphinx+moonshine]
+        [--whisper-model DIR] [--moonshine-model DIR] [--warp W [W ...]]
+        [--noise-suppression LEVEL] [--no-real]
+
+The real recordings of Debian's pocketsphinx-testdata and asterisk-core-sounds-en-wav are
+heard last, through the same pipeline, and get a table of their own.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from comanip.language import numbers
 from comanip.language.commands import StopCommand
 from comanip.language.parser import parse_command
 from comanip.language.rules import canonical_phrases
-from comanip.perception.speech.asr.base import Recogniser
+from comanip.perception.speech.asr.base import Recogniser, Recognition
 from comanip.perception.speech.asr.factory import make_recogniser
 from comanip.perception.speech.asr.sphinx_config import PocketsphinxConfig
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
@@ -39,6 +43,7 @@ from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig,
 from comanip.perception.speech.gate import GateConfig
 from comanip.perception.speech.grammar import interpret
 from comanip.perception.speech.pipeline import Heard, SpeechPipeline
+from comanip.perception.speech.recordings import REAL_CLIPS, RealClip, missing_clips
 from comanip.perception.speech.tts import EspeakSynthesiser, FliteSynthesiser, Synthesiser
 
 UNRELATED = (
@@ -130,13 +135,14 @@ def stop_reaction(recogniser: Recogniser, synth: Synthesiser,
 def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             early_s: float | None, commit_s: float | None, backend: str = "pocketsphinx",
             whisper_model: str | None = None, threads: int = 1,
-            warps: Sequence[float] | None = None, suppression: int = SuppressorConfig().level
+            warps: Sequence[float] | None = None, suppression: int = SuppressorConfig().level,
+            moonshine_model: str | None = None
             ) -> tuple[dict[str, dict[str, list[float]]], float]:
     """One voice: per condition the benchmark's lists, and the time from a spoken "stop" to
     the robot decelerating. A fresh recogniser per voice, so the figures do not depend on
     which process measured which voices before. One noise suppressor per condition, as on
     one microphone stream: it goes on learning the noise from clip to clip."""
-    recogniser = make_recogniser(backend, whisper_model, threads, warps)
+    recogniser = make_recogniser(backend, whisper_model, threads, warps, moonshine_model)
     gate = GateConfig()
     said = {t: synth.synthesise(t) for t in (*phrases, *sentences)}
     rows: dict[str, dict[str, list[float]]] = {}
@@ -184,6 +190,48 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
     return rows, stop_reaction(recogniser, synth, early_s, suppression)
 
 
+def real_voices(backend: str, whisper_model: str | None, warps: Sequence[float] | None,
+                suppression: int, early_s: float | None, commit_s: float | None,
+                moonshine_model: str | None = None
+                ) -> list[tuple[RealClip, Recognition | None, float]]:
+    """The real recordings (`comanip.perception.speech.recordings`) streamed through the
+    pipeline, a session of their own: per clip, what was accepted and the end of its audio
+    to the command [s] (nan where nothing was)."""
+    recogniser = make_recogniser(backend, whisper_model, 2, warps, moonshine_model)
+    out = []
+    for c in REAL_CLIPS:
+        raw = c.samples()
+        clip = in_room(raw, _rng(c.name))
+        heard = _hear(recogniser, clip, early_s, commit_s, suppressor_at(suppression))
+        accepted = [h for h in heard if not h.recognition.rejected]
+        end = 0.3 + speech_bounds(raw)[1]
+        out.append((c, accepted[-1].recognition if accepted else None,
+                    accepted[-1].ready_s - end if accepted else float("nan")))
+    return out
+
+
+def print_real(rows: list[tuple[RealClip, Recognition | None, float]]) -> None:
+    """The real recordings' table: per clip, and the totals."""
+    gate = GateConfig()
+    print("\n| real recording | said | heard | verdict |\n|---|---|---|---|")
+    exact = acted = 0
+    for c, rec, delay in rows:
+        want = interpret(c.means) if c.means else None
+        right = rec is not None and want is not None and (rec.command, rec.answer) == (
+            want.command, want.answer)
+        exact += right
+        acted_on = c.means is None and rec is not None and rec.command is not None and (
+            not gate.must_confirm(rec))
+        acted += acted_on
+        verdict = ("exact" if right else "missed") if c.means else (
+            "acted on" if acted_on else "asked back" if rec is not None else "rejected")
+        heard = f"{rec.text!r} ({rec.confidence:.2f}, {1000 * delay:.0f} ms)" if rec else "-"
+        print(f"| {c.name} | {c.said} | {heard} | {verdict} |")
+    n_cmd = sum(c.means is not None for c, _, _ in rows)
+    print(f"\nreal recordings: {exact} of {n_cmd} commands exact; {acted} of "
+          f"{len(rows) - n_cmd} unrelated recordings acted on without asking")
+
+
 def main() -> None:
     """Run the benchmark and print its tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -198,6 +246,8 @@ def main() -> None:
                         f"(default {SpeechPipeline.EARLY_COMMIT_S}; 0: wait for the endpointer)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                         help="voices measured in parallel processes (default: 2)")
+    parser.add_argument("--no-real", action="store_true", help="leave out the real "
+                        "recordings (comanip.perception.speech.recordings)")
     add_backend_args(parser)  # --backend, --whisper-model, --warp, --noise-suppression
     args = parser.parse_args()
     early_s, commit_s = args.early_stop_s or None, args.early_commit_s or None
@@ -218,7 +268,8 @@ def main() -> None:
     work = functools.partial(measure, phrases=phrases, sentences=sentences, early_s=early_s,
                              commit_s=commit_s, backend=args.backend,
                              whisper_model=args.whisper_model, threads=threads, warps=args.warp,
-                             suppression=args.noise_suppression)
+                             suppression=args.noise_suppression,
+                             moonshine_model=args.moonshine_model)
     with ProcessPoolExecutor(max(1, args.jobs)) as pool:
         results = pool.map(work, synths)
         for synth, (voice_rows, reaction) in zip(synths, results, strict=True):
@@ -255,6 +306,10 @@ def main() -> None:
     for name, vr in per_voice.items():
         print(f"| {name} | {pct(vr['clean']['exact'])} | {pct(vr['clean']['right_words'])} | "
               + " | ".join(pct(vr[c]["false_accept"]) for c in conditions) + " |")
+    if not args.no_real and not missing_clips():
+        print_real(real_voices(args.backend, args.whisper_model, args.warp,
+                               args.noise_suppression, early_s, commit_s,
+                               args.moonshine_model))
     print(f"\n'stop' spoken while moving at 0.1 m/s -> robot decelerating: median "
           f"{1000 * np.nanmedian(reactions):.0f} ms, max {1000 * np.nanmax(reactions):.0f} ms "
           f"over {len(reactions)} voices (target <= 300 ms)")

@@ -61,6 +61,14 @@ def require_program(name: str) -> str:
     return path
 
 
+def require_path(path: Path | None, what: str, extra: str | None = None) -> Path:
+    """A file or folder that an extra (or, extra None, the set-up's system packages) brings;
+    skip where it is missing, in CI fail."""
+    if path is None or not path.exists():
+        _missing(what, extra, f"{path or 'it'} does not exist")
+    return path
+
+
 @pytest.fixture(scope="session")
 def impedance_golden() -> dict[str, Any]:
     """The reference controller's golden vectors (a copy of shared/reference)."""

@@ -167,6 +167,16 @@ class GrammarAutomaton:
         return self._nfa.accept in self._sets[state]
 
 
+class _Node:
+    """A node of the vocabulary's character trie: the tokens that end here, and what follows."""
+
+    __slots__ = ("children", "tokens")
+
+    def __init__(self) -> None:
+        self.children: dict[str, _Node] = {}
+        self.tokens: list[int] = []
+
+
 class TokenConstraint:
     """Which tokens of a vocabulary continue a sentence of the grammar from a state.
 
@@ -178,14 +188,14 @@ class TokenConstraint:
 
     def __init__(self, automaton: GrammarAutomaton, pieces: Sequence[str], eos: int) -> None:
         self.automaton, self.eos = automaton, eos
-        self._trie: dict[str, dict] = {}
+        self._trie = _Node()
         for i, piece in enumerate(pieces):
             if not piece:
                 continue
             node = self._trie
             for char in piece.lower():
-                node = node.setdefault(char, {})
-            node.setdefault("", []).append(i)  # type: ignore[union-attr]
+                node = node.children.setdefault(char, _Node())
+            node.tokens.append(i)
         self._allowed: dict[int, dict[int, int]] = {}
 
     def allowed(self, state: int) -> dict[int, int]:
@@ -193,13 +203,11 @@ class TokenConstraint:
         if state in self._allowed:
             return self._allowed[state]
         out: dict[int, int] = {}
-        todo: list[tuple[dict, int]] = [(self._trie, state)]
+        todo: list[tuple[_Node, int]] = [(self._trie, state)]
         while todo:
             node, s = todo.pop()
-            for char, child in node.items():
-                if char == "":
-                    out.update(dict.fromkeys(child, s))
-                    continue
+            out.update(dict.fromkeys(node.tokens, s))
+            for char, child in node.children.items():
                 nxt = self.automaton.step(s, char)
                 if nxt is not None:
                     todo.append((child, nxt))

@@ -10,6 +10,7 @@ preferred its own best token at each step, is kept beside it as a feature for ca
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from dataclasses import dataclass, replace
@@ -43,6 +44,10 @@ class MoonshineConfig:
     model_dir: str | None = None
     beam: int = 3
     max_tokens: int = 48  # the longest sentence of the language is far shorter
+    # The search gives up once every hypothesis scores below this: no sentence that far
+    # from what the model heard is accepted (out-of-grammar speech scores -30 to -160),
+    # and a long one would otherwise cost seconds.
+    give_up_below: float = -40.0
     # P(right) from the search's features (benchmarks/speech_calibration.py --calibrate)
     calibration: Logistic = MOONSHINE_CALIBRATION
     reject_below: float = 0.5
@@ -70,18 +75,22 @@ def normalise(text: str) -> str:
 
 
 def search(model: MoonshineModel, constraint: TokenConstraint, audio: np.ndarray,
-           beam: int, max_tokens: int) -> Decoded | None:
-    """Beam search over sentences of the grammar; None where none ends within max_tokens."""
+           beam: int, max_tokens: int, give_up_below: float = -math.inf) -> Decoded | None:
+    """Beam search over sentences of the grammar; None where none ends within max_tokens
+    or scores above give_up_below."""
     hidden = model.encode(audio)
     state = model.start()
     # alive hypotheses: (tokens, automaton state, score, deficit)
-    alive = [((BOS,), constraint.automaton.start, 0.0, 0.0)]
+    alive: list[tuple[tuple[int, ...], int, float, float]] = [
+        ((BOS,), constraint.automaton.start, 0.0, 0.0)]
     done: list[tuple[float, float, tuple[int, ...]]] = []
+    # candidates: (score, deficit, row of the parent, tokens, automaton state)
+    Candidate = tuple[float, float, int, tuple[int, ...], int]
     for _ in range(max_tokens):
         logp, state = model.step(np.array([h[0][-1] for h in alive], dtype=np.int64),
                                  hidden, state)
         best = logp.max(axis=1)
-        pool = []
+        pool: list[Candidate] = []
         for row, (tokens, at, score, deficit) in enumerate(alive):
             allowed = constraint.allowed(at)
             ids = np.fromiter(allowed, dtype=np.int64, count=len(allowed))
@@ -91,7 +100,7 @@ def search(model: MoonshineModel, constraint: TokenConstraint, audio: np.ndarray
                 pool.append((s, deficit + float(best[row] - lp[j]), row, tokens + (tok,),
                              allowed[tok]))
         pool.sort(key=lambda p: -p[0])
-        survivors = []
+        survivors: list[Candidate] = []
         for s, d, row, tokens, nxt in pool:
             if tokens[-1] == EOS:
                 done.append((s, d, tokens))
@@ -101,6 +110,8 @@ def search(model: MoonshineModel, constraint: TokenConstraint, audio: np.ndarray
         # Scores only fall as hypotheses grow: stop once no live one can beat the best ended.
         if not survivors or (done and done[0][0] >= survivors[0][0]):
             break
+        if survivors[0][0] < give_up_below and not (done and done[0][0] >= give_up_below):
+            return None
         state = state.select(np.array([p[2] for p in survivors], dtype=np.intp))
         alive = [(p[3], p[4], p[0], p[1]) for p in survivors]
     if not done:
@@ -149,10 +160,12 @@ class MoonshineRecogniser:
         if audio.size < _MIN_S * SAMPLE_RATE:
             audio = np.pad(audio, (0, round(_MIN_S * SAMPLE_RATE) - audio.size))
         self.last = found = search(self.model, self.constraint, audio, self.cfg.beam,
-                                   self.cfg.max_tokens)
+                                   self.cfg.max_tokens, self.cfg.give_up_below)
         if found is None:
-            rec = Recognition("", None, 0.0, True, 0.0, "no sentence of the grammar",
-                              audio_s=audio_s)
+            rec = Recognition("", None, 0.0, True, 0.0, "no sentence of the grammar is near "
+                              "what was said", audio_s=audio_s,
+                              features=(("ms_score", self.cfg.give_up_below),
+                                        ("ms_deficit", -self.cfg.give_up_below)))
         else:
             features = found.features()
             rec = judge(normalise(found.text), self.cfg.calibration(dict(features)),
