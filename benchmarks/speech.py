@@ -36,7 +36,8 @@ from comanip.language.commands import StopCommand
 from comanip.language.parser import parse_command
 from comanip.language.rules import canonical_phrases
 from comanip.perception.speech.asr.base import Recogniser, Recognition
-from comanip.perception.speech.asr.factory import make_recogniser
+from comanip.perception.speech.asr.calibration import expected_calibration_error
+from comanip.perception.speech.asr.factory import default_backend, make_recogniser
 from comanip.perception.speech.asr.sphinx_config import PocketsphinxConfig
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
@@ -86,7 +87,8 @@ def commands(quick: bool) -> list[str]:
     extra += ["move left half a meter", "go up two and a half centimeters",
               "move forward a hundred and five millimeters"]
     phrases = canonical_phrases() + extra
-    return phrases[::4] if quick else phrases
+    # The quick quarter with "stop" in it, whose latency has a target of its own.
+    return phrases[::4] + ["stop"] if quick else phrases
 
 
 def _hear(recogniser: Recogniser, clip: Samples, early_s: float | None,
@@ -150,7 +152,8 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
         r = rows.setdefault(name, {k: [] for k in (
             "exact", "right_words", "rejected", "wrong", "wrong_unasked", "right_asked",
             "false_accept", "false_acted", "latency_ms",
-            "end_to_result_s", "stray_stop", "early")})
+            "end_to_result_s", "stop_to_result_s", "stray_stop", "early", "confidence",
+            "confidence_right")})
         suppressor = suppressor_at(suppression)
         for text in (*phrases, *sentences):
             clip = in_room(said[text], _rng(text, synth.name, snr), snr)
@@ -159,10 +162,11 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
             end = 0.3 + speech_bounds(said[text])[1]
             for h in heard:
                 r["latency_ms"].append(h.recognition.latency_ms)
-            if accepted and text not in sentences:
-                r["end_to_result_s"].append(accepted[-1].ready_s - end)
             got = accepted[-1].recognition if accepted else None
             truth = None if text in sentences else parse_command(text)
+            if accepted and text not in sentences:
+                key = "stop_to_result_s" if isinstance(truth, StopCommand) else "end_to_result_s"
+                r[key].append(accepted[-1].ready_s - end)
             # An early "stop" halts for nothing, unless the text is one or begins with "stop"
             # ("stop listening": stop first, by design).
             if not (isinstance(truth, StopCommand) or text.startswith("stop")):
@@ -170,6 +174,13 @@ def measure(synth: Synthesiser, phrases: list[str], sentences: tuple[str, ...],
                     h.recognition.command, StopCommand) for h in heard))
             if got is not None:
                 r["early"].append(accepted[-1].early)
+            # The confidence against whether the reading is right, wherever the reading
+            # says a command (accepted or not): what the calibration promises.
+            reading = (accepted or heard)[-1].recognition if heard else None
+            meant = interpret(reading.text).command if reading and reading.text else None
+            if reading is not None and meant is not None:
+                r["confidence"].append(reading.confidence)
+                r["confidence_right"].append(text not in sentences and meant == truth)
             if text in sentences:
                 r["false_accept"].append(got is not None)
                 r["false_acted"].append(got is not None and got.command is not None
@@ -246,10 +257,13 @@ def main() -> None:
                         f"(default {SpeechPipeline.EARLY_COMMIT_S}; 0: wait for the endpointer)")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
                         help="voices measured in parallel processes (default: 2)")
+    parser.add_argument("--reliability-png", metavar="FILE", help="draw the confidence's "
+                        "reliability diagram there")
     parser.add_argument("--no-real", action="store_true", help="leave out the real "
                         "recordings (comanip.perception.speech.recordings)")
     add_backend_args(parser)  # --backend, --whisper-model, --warp, --noise-suppression
     args = parser.parse_args()
+    args.backend = args.backend or default_backend()
     early_s, commit_s = args.early_stop_s or None, args.early_commit_s or None
     wall0 = time.perf_counter()
     synths, phrases = voices(args.quick), commands(args.quick)
@@ -299,6 +313,24 @@ def main() -> None:
               f"| {np.median(lat):.1f} / {np.percentile(lat, 95):.1f} "
               f"| {np.median(e2r):.0f} / {np.percentile(e2r, 95):.0f} | {pct(r['early'])} "
               f"| {pct(r['stray_stop'])} |")
+    stops = 1000 * np.concatenate([r["stop_to_result_s"] for r in rows.values()])
+    if stops.size:
+        print(f"\nend of a spoken 'stop' -> the command: median {np.median(stops):.0f} ms, "
+              f"p95 {np.percentile(stops, 95):.0f} ms over {stops.size} (the table's column "
+              "is every other command)")
+    conf = np.concatenate([r["confidence"] for r in rows.values()])
+    conf_right = np.concatenate([r["confidence_right"] for r in rows.values()])
+    per = ", ".join(
+        f"{name} {expected_calibration_error(r['confidence'], r['confidence_right']):.3f}"
+        for name, r in rows.items())
+    print(f"\nconfidence of the readings that say a command: expected calibration error "
+          f"{expected_calibration_error(conf, conf_right):.3f} over {conf.size} readings "
+          f"({per})")
+    if args.reliability_png:
+        from speech_confidence import reliability_png
+
+        reliability_png({args.backend: (conf, conf_right.astype(float))}, args.reliability_png)
+        print(f"reliability diagram: {args.reliability_png}")
     conditions = [name for name, _ in CONDITIONS]
     print("\n| voice | exact, clean | right words, clean | "
           + " | ".join(f"false accepts, {c}" for c in conditions) + " |\n|---|---|---|"

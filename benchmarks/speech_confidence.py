@@ -2,15 +2,16 @@
 held-out clips (expected calibration error, reliability diagram).
 
 Calibration corpus: benchmarks/speech_calibration.py's espeak-ng voices, generated phrasings
-of the commands and its chatter. Held out: benchmarks/speech.py's voices, commands and
-unrelated sentences (--quick: its quick subset). Both clean, at 20 and at 10 dB SNR. Each
-clip is decoded once by pocketsphinx (a session per voice) and by constrained Moonshine;
-the combination's features (both, and whether they agree) come from the two readings.
-Only readings that say a command or an answer count (the rest are rejected whatever their
-confidence); such a reading is right when it is what was said.
+of the commands and its chatter. Held out (--held-out): benchmarks/speech.py's quick voices,
+commands and unrelated sentences; benchmarks/speech.py itself also prints the ECE of the
+shipped confidence on what it hears. Clean, at 20 and at 10 dB SNR. Each clip is decoded
+once by pocketsphinx (one warp, as beside Moonshine; a session per voice) and by
+constrained Moonshine; the combination's features (both, and whether they agree) come from
+the two readings. Only readings that say a command or an answer count (the rest are
+rejected whatever their confidence); such a reading is right when it is what was said.
 
-    .venv/bin/python benchmarks/speech_confidence.py [--quick] [--jobs N] [--png FILE]
-        [--rows FILE.json] [--from-rows FILE.json]
+    .venv/bin/python benchmarks/speech_confidence.py [--quick] [--held-out] [--jobs N]
+        [--png FILE] [--rows FILE.json] [--from-rows FILE.json]
 """
 
 from __future__ import annotations
@@ -32,12 +33,16 @@ from comanip.language.parser import parse_command
 from comanip.language.rules import example_phrases
 from comanip.perception.speech.asr.base import recognise
 from comanip.perception.speech.asr.calibration import (
-    Logistic,
     expected_calibration_error,
     fit_logistic,
 )
 from comanip.perception.speech.asr.combined import COMBINED_CALIBRATION
-from comanip.perception.speech.asr.moonshine import MOONSHINE_CALIBRATION, MoonshineRecogniser
+from comanip.perception.speech.asr.factory import combined_sphinx_config
+from comanip.perception.speech.asr.moonshine import (
+    MOONSHINE_CALIBRATION,
+    MoonshineRecogniser,
+    moonshine_features,
+)
 from comanip.perception.speech.asr.sphinx import PocketsphinxRecogniser
 from comanip.perception.speech.audio import in_room
 from comanip.perception.speech.grammar import interpret
@@ -45,13 +50,10 @@ from comanip.perception.speech.tts import EspeakSynthesiser, Synthesiser
 
 CONDITIONS = (("clean", None), ("20 dB", 20.0), ("10 dB", 10.0))
 FEATURES = {
-    "pocketsphinx": ("ps_logit",),
-    "moonshine": ("ms_score", "ms_deficit"),
-    "pocketsphinx+moonshine": ("ms_score", "ms_deficit", "ps_logit", "agree"),
+    "moonshine": ("ms_log_cost", "ms_log_deficit"),
+    "pocketsphinx+moonshine": ("ms_log_cost", "ms_log_deficit", "agree"),
 }
-# As shipped; pocketsphinx's is its own confidence (the logistic of its log-odds).
-DEFAULTS = {"pocketsphinx": Logistic((("ps_logit", 1.0),), 0.0),
-            "moonshine": MOONSHINE_CALIBRATION, "pocketsphinx+moonshine": COMBINED_CALIBRATION}
+DEFAULTS = {"moonshine": MOONSHINE_CALIBRATION, "pocketsphinx+moonshine": COMBINED_CALIBRATION}
 
 
 def _meaning(text: str) -> Any:
@@ -63,7 +65,7 @@ def _meaning(text: str) -> Any:
 def _decode(task: tuple[str, Synthesiser, list[str], list[str]]) -> list[dict[str, Any]]:
     """One voice through every condition: per clip, both readings and their features."""
     corpus, synth, phrases, chatter = task
-    ps, ms = PocketsphinxRecogniser(), MoonshineRecogniser()
+    ps, ms = PocketsphinxRecogniser(combined_sphinx_config()), MoonshineRecogniser()
     rows = []
     for condition, snr in CONDITIONS:
         for text in (*phrases, *chatter):
@@ -83,15 +85,15 @@ def _decode(task: tuple[str, Synthesiser, list[str], list[str]]) -> list[dict[st
     return rows
 
 
-def tasks(quick: bool) -> list[tuple[str, Synthesiser, list[str], list[str]]]:
-    """The calibration voices and the benchmark's (held-out) voices."""
-    phrases = example_phrases(random.Random(11), 20 if quick else 40)
+def tasks(quick: bool, held_out: bool) -> list[tuple[str, Synthesiser, list[str], list[str]]]:
+    """The calibration voices, and the benchmark's quick (held-out) voices."""
+    phrases = example_phrases(random.Random(11), 16 if quick else 40)
     calib = [("calibration", EspeakSynthesiser(v, r), phrases,
-              list(speech_calibration.CHATTER[:: 2 if quick else 1]))
+              list(speech_calibration.CHATTER[:: 3 if quick else 1]))
              for v, r in speech_calibration.VOICES]
     held = [("held-out", s, speech.commands(True), list(speech.UNRELATED[::2]))
-            for s in speech.voices(quick)]
-    return calib + held
+            for s in speech.voices(True)]
+    return calib + (held if held_out else [])
 
 
 def _usable(rows: list[dict[str, Any]], backend: str) -> list[dict[str, Any]]:
@@ -127,8 +129,10 @@ def reliability_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str)
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="half the calibration phrases "
-                        "and chatter, the benchmark's quick voices")
+    parser.add_argument("--quick", action="store_true", help="16 calibration phrases and a "
+                        "third of the chatter")
+    parser.add_argument("--held-out", action="store_true", help="also decode the benchmark's "
+                        "quick voices and judge the fit on them")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--rows", metavar="FILE", help="write the decoded rows (JSON)")
     parser.add_argument("--from-rows", metavar="FILE", help="fit on rows written before")
@@ -140,21 +144,25 @@ def main() -> None:
     else:
         rows = []
         with ProcessPoolExecutor(max(1, args.jobs)) as pool:
-            for got in pool.map(_decode, tasks(args.quick)):
+            for got in pool.map(_decode, tasks(args.quick, args.held_out)):
                 rows += got
                 print(f"  {got[0]['corpus']} {got[0]['voice']} ({time.perf_counter() - t0:.0f} s)",
                       flush=True)
         if args.rows:
             with open(args.rows, "w") as f:
                 json.dump(rows, f)
+    for r in rows:  # the features as the recogniser computes them from its raw sums
+        r.update(moonshine_features(r["ms_score"], r["ms_deficit"]))
     calib = [r for r in rows if r["corpus"] == "calibration"]
     held = [r for r in rows if r["corpus"] == "held-out"]
-    print(f"{len(calib)} calibration clips, {len(held)} held-out clips")
+    print(f"{len(calib)} calibration clips, {len(held)} held-out clips"
+          + ("" if held else " (the ECE columns are in sample)"))
     curves = {}
     print("\n| backend | fitted model | readings (calibration / held out) | right | "
           "ECE held out, fitted | ECE held out, as shipped |\n|---|---|---|---|---|---|")
     for backend, names in FEATURES.items():
-        fit_rows, test_rows = _usable(calib, backend), _usable(held, backend)
+        fit_rows = _usable(calib, backend)
+        test_rows = _usable(held, backend) or fit_rows  # no held-out clips: in sample
         model = fit_logistic(fit_rows, [_right(r, backend) for r in fit_rows], names)
         y = np.array([_right(r, backend) for r in test_rows], dtype=float)
         p = np.array([model(r) for r in test_rows])

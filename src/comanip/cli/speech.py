@@ -17,9 +17,19 @@ from comanip.errors import ComanipError
 
 def recogniser_for(args: argparse.Namespace) -> Any:
     """The recogniser that --backend / --whisper-model name (see add_backend_args)."""
-    from comanip.perception.speech.asr.factory import make_recogniser
+    from comanip.perception.speech.asr.factory import (
+        DEFAULT_BACKEND,
+        default_backend,
+        make_recogniser,
+    )
 
-    return make_recogniser(args.backend, args.whisper_model, frequency_warps=args.warp,
+    backend = args.backend
+    if backend is None:
+        backend = default_backend()
+        if backend != DEFAULT_BACKEND:
+            print(f"comanip: {DEFAULT_BACKEND} needs the moonshine extra (pip install "
+                  f"'comanip[moonshine]'); hearing with {backend}", file=sys.stderr)
+    return make_recogniser(backend, args.whisper_model, frequency_warps=args.warp,
                            moonshine_model=args.moonshine_model)
 
 
@@ -154,14 +164,14 @@ def _talk_key(gate: Any, show: Any) -> None:
 
 def add_backend_args(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """--backend, --whisper-model, --warp and --noise-suppression."""
-    from comanip.perception.speech.asr.factory import BACKENDS
+    from comanip.perception.speech.asr.factory import BACKENDS, DEFAULT_BACKEND
     from comanip.perception.speech.asr.sphinx_config import PocketsphinxConfig
 
-    p.add_argument("--backend", choices=BACKENDS, default="pocketsphinx",
-                   help="pocketsphinx (default); whisper; pocketsphinx+whisper: whisper hears "
-                   "again what pocketsphinx is unsure of; moonshine: Moonshine decoding only "
-                   "sentences of the grammar; pocketsphinx+moonshine: pocketsphinx's 'stop' at "
-                   "once, Moonshine for the rest")
+    p.add_argument("--backend", choices=BACKENDS, default=None,
+                   help=f"{DEFAULT_BACKEND} (default; pocketsphinx where the moonshine extra "
+                   "is missing): pocketsphinx's 'stop' at once, Moonshine constrained to the "
+                   "grammar for the rest; pocketsphinx; moonshine; whisper; "
+                   "pocketsphinx+whisper: whisper hears again what pocketsphinx is unsure of")
     p.add_argument("--moonshine-model", metavar="DIR", type=InputPath("folder"),
                    help="Moonshine: a directory with encoder_model and decoder_model_merged "
                    "(.onnx or .ort) and tokenizer.bin (default: the base model of the "

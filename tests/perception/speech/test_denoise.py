@@ -105,7 +105,8 @@ def test_the_cli_suppresses_a_noisy_file_and_can_turn_it_off(speech, tmp_path, c
     path = write_wav(tmp_path / "noisy.wav", clip)
     results = {}
     for level in ("2", "0"):
-        main(["speech", "recognize", str(path), "--json", "--noise-suppression", level])
+        main(["speech", "recognize", str(path), "--json", "--noise-suppression", level,
+              "--backend", "pocketsphinx"])
         results[level] = json.loads(capsys.readouterr().out)
     assert results["2"]["text"] == "follow my hand" and not results["2"]["rejected"], results
     assert results["2"]["confidence"] > results["0"]["confidence"] + 0.5, results

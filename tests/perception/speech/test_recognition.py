@@ -48,7 +48,8 @@ def test_commands_in_three_voices_through_the_cli(clip, tmp_path: Path, capsys) 
             paths.append(write_wav(tmp_path / f"{voice}-{i}.wav", clip(text, voice, rate)))
     listing = tmp_path / "list.txt"
     listing.write_text("\n".join(map(str, paths)) + "\n")
-    assert main(["speech", "recognize", "--file", str(listing), "--json"]) == 0
+    assert main(["speech", "recognize", "--file", str(listing), "--json",
+                 "--backend", "pocketsphinx"]) == 0
     results = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert len(results) == len(COMMANDS) * len(VOICES)
     truth = [parse_command(t).to_json() for _ in VOICES for t in COMMANDS]

@@ -2,7 +2,7 @@
 
 A logistic model over the features a backend has (`Recognition.features`: Moonshine's search
 score and deficit, pocketsphinx's phone-loop confidence, whether the two agree), fitted on
-a calibration corpus of its own (benchmarks/speech_calibration.py --calibrate) and judged
+a calibration corpus of its own (benchmarks/speech_confidence.py) and judged
 by its expected calibration error on held-out clips.
 """
 

@@ -32,8 +32,9 @@ from comanip.perception.speech.asr.moonshine_model import (
 )
 from comanip.perception.speech.audio import SAMPLE_RATE, Samples, to_int16
 
-# Fitted by benchmarks/speech_calibration.py --calibrate (placeholder until then)
-MOONSHINE_CALIBRATION = Logistic((("ms_score", 1.0), ("ms_deficit", 0.0)), 4.0)
+# Fitted by `benchmarks/speech_confidence.py --quick` (390 clips of 5 calibration voices)
+MOONSHINE_CALIBRATION = Logistic((("ms_log_cost", -0.6241), ("ms_log_deficit", -2.9682)),
+                                 8.7518)
 _MIN_S = 0.3  # shorter clips are padded with silence (the encoder wants some context)
 
 
@@ -45,10 +46,10 @@ class MoonshineConfig:
     beam: int = 3
     max_tokens: int = 48  # the longest sentence of the language is far shorter
     # The search gives up once every hypothesis scores below this: no sentence that far
-    # from what the model heard is accepted (out-of-grammar speech scores -30 to -160),
-    # and a long one would otherwise cost seconds.
-    give_up_below: float = -40.0
-    # P(right) from the search's features (benchmarks/speech_calibration.py --calibrate)
+    # from what the model heard is accepted (right readings on the calibration corpus: -35
+    # at worst; chatter down to -180), and a long one would otherwise cost seconds.
+    give_up_below: float = -50.0
+    # P(right) from the search's features (benchmarks/speech_confidence.py)
     calibration: Logistic = MOONSHINE_CALIBRATION
     reject_below: float = 0.5
     threads: int = 1
@@ -65,7 +66,15 @@ class Decoded:
 
     def features(self) -> tuple[tuple[str, float], ...]:
         """What the confidence is computed from."""
-        return (("ms_score", self.score), ("ms_deficit", self.deficit))
+        return moonshine_features(self.score, self.deficit)
+
+
+def moonshine_features(score: float, deficit: float) -> tuple[tuple[str, float], ...]:
+    """The search's score and deficit, and their logarithms (log(1 + x): the calibration
+    fits those far better than the raw sums, which grow with every unlikely token)."""
+    return (("ms_score", score), ("ms_deficit", deficit),
+            ("ms_log_cost", math.log1p(max(-score, 0.0))),
+            ("ms_log_deficit", math.log1p(max(deficit, 0.0))))
 
 
 def normalise(text: str) -> str:
@@ -150,11 +159,19 @@ class MoonshineRecogniser:
         """Moonshine cannot tell before the end."""
         return None
 
+    def collected(self) -> Samples:
+        """The open utterance's audio so far."""
+        return np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
+
     def finish(self) -> Recognition:
         """Encode, search the grammar, judge."""
-        t0 = time.perf_counter()
-        x = np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
+        x = self.collected()
         self._parts = []
+        return self.hear(x)
+
+    def hear(self, x: Samples) -> Recognition:
+        """One utterance's audio encoded, searched and judged (the open one is not touched)."""
+        t0 = time.perf_counter()
         audio_s = x.size / SAMPLE_RATE
         audio = x.astype(np.float32) / 32768.0
         if audio.size < _MIN_S * SAMPLE_RATE:
@@ -164,8 +181,8 @@ class MoonshineRecogniser:
         if found is None:
             rec = Recognition("", None, 0.0, True, 0.0, "no sentence of the grammar is near "
                               "what was said", audio_s=audio_s,
-                              features=(("ms_score", self.cfg.give_up_below),
-                                        ("ms_deficit", -self.cfg.give_up_below)))
+                              features=moonshine_features(self.cfg.give_up_below,
+                                                          -self.cfg.give_up_below))
         else:
             features = found.features()
             rec = judge(normalise(found.text), self.cfg.calibration(dict(features)),
