@@ -1,7 +1,7 @@
 """pocketsphinx for the fast path, constrained Moonshine for the command (`pocketsphinx+moonshine`).
 
-pocketsphinx decodes while the person speaks, so "stop" is acted on from its early look
-(`peek`) and from its final reading without waiting for Moonshine. Every other utterance
+pocketsphinx decodes while the person speaks, so a "stop" it is sure of is acted on from its
+early look (`peek`) and from its final reading without waiting for Moonshine. Every other utterance
 is decided by Moonshine's reading (the more accurate of the two); pocketsphinx's reading
 is evidence about it: the confidence is a logistic model of Moonshine's score and deficit,
 pocketsphinx's log-odds and whether the two readings mean the same (`agree`), fitted on the
@@ -19,7 +19,7 @@ from dataclasses import replace
 
 from comanip.language.commands import StopCommand
 from comanip.language.parser import can_continue
-from comanip.perception.speech.asr.base import Recognition, judge
+from comanip.perception.speech.asr.base import CONFIRM_BELOW, Recognition, judge
 from comanip.perception.speech.asr.calibration import Logistic
 from comanip.perception.speech.asr.moonshine import MoonshineRecogniser
 from comanip.perception.speech.asr.sphinx import PocketsphinxRecogniser
@@ -44,7 +44,10 @@ def _means(rec: Recognition) -> tuple[object, object] | None:
 
 
 def _is_stop(rec: Recognition | None) -> bool:
-    return rec is not None and not rec.rejected and isinstance(rec.command, StopCommand)
+    """A "stop" pocketsphinx is sure of (below the gate's bar, Moonshine decides: a real
+    recording of "activated" was pocketsphinx's "stop moving" at 0.52)."""
+    return (rec is not None and not rec.rejected and isinstance(rec.command, StopCommand)
+            and rec.confidence >= CONFIRM_BELOW)
 
 
 class CombinedRecogniser:
