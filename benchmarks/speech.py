@@ -37,7 +37,11 @@ from comanip.language.parser import parse_command
 from comanip.language.rules import canonical_phrases
 from comanip.perception.speech.asr.base import Recogniser, Recognition
 from comanip.perception.speech.asr.calibration import expected_calibration_error
-from comanip.perception.speech.asr.factory import default_backend, make_recogniser
+from comanip.perception.speech.asr.factory import (
+    combined_sphinx_config,
+    default_backend,
+    make_recogniser,
+)
 from comanip.perception.speech.asr.sphinx_config import PocketsphinxConfig
 from comanip.perception.speech.audio import ArraySource, Samples, in_room, speech_bounds
 from comanip.perception.speech.denoise import NoiseSuppressor, SuppressorConfig, suppressor_at
@@ -266,13 +270,16 @@ def main() -> None:
     args.backend = args.backend or default_backend()
     early_s, commit_s = args.early_stop_s or None, args.early_commit_s or None
     wall0 = time.perf_counter()
+    sphinx = (combined_sphinx_config() if args.backend == "pocketsphinx+moonshine"
+              else PocketsphinxConfig())
+    warps = args.warp or sphinx.frequency_warps
     synths, phrases = voices(args.quick), commands(args.quick)
     sentences = UNRELATED[::2] if args.quick else UNRELATED
     print(f"{len(phrases)} commands and {len(sentences)} unrelated sentences x "
           f"{len(synths)} voices ({', '.join(s.name for s in synths)}) x "
           f"{len(CONDITIONS)} conditions; 'stop' acted on after {early_s} s of quiet, whole "
           f"commands after {commit_s} s; {args.backend}, frequency warps "
-          f"{args.warp or PocketsphinxConfig().frequency_warps}, noise suppression "
+          f"{warps}, noise suppression "
           f"{args.noise_suppression}; "
           f"{args.jobs} processes", flush=True)
     rows: dict[str, dict[str, list[float]]] = {}

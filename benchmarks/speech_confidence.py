@@ -118,8 +118,12 @@ def reliability_png(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: str)
     for name, (p, y) in curves.items():
         which = np.minimum((p * 10).astype(int), 9)
         bins = [b for b in range(10) if np.any(which == b)]
-        ax.plot([p[which == b].mean() for b in bins], [y[which == b].mean() for b in bins],
-                marker="o", label=f"{name} (ECE {expected_calibration_error(p, y):.3f})")
+        xs = [p[which == b].mean() for b in bins]
+        ys = [y[which == b].mean() for b in bins]
+        ax.plot(xs, ys, marker="o", label=f"{name} (ECE {expected_calibration_error(p, y):.3f})")
+        for b, xb, yb in zip(bins, xs, ys, strict=True):
+            ax.annotate(str(int(np.sum(which == b))), (xb, yb), textcoords="offset points",
+                        xytext=(4, -10), fontsize=7)
     ax.set(xlabel="confidence", ylabel="fraction right", xlim=(0, 1), ylim=(0, 1),
            title="Held-out clips: calibrated confidence")
     ax.legend(loc="upper left", fontsize=8)
