@@ -286,12 +286,14 @@ class _TrialProbe:
 
 
 def run_trials(methods: list[str], scenes: list[str]) -> None:
-    """Each method and scene at seed 0, the default physics and one world in turn: real-time
-    factors of the stepping, and the two models' time and path side by side."""
+    """Each method and scene at seed 0, one world and the co-simulation in turn: real-time
+    factors of the stepping, and the two models' time, path, strain and drape side by
+    side."""
     from comanip.experiments.trial import run_trial
 
     default = load_workcell_config().physics.ply_timestep
-    models = {f"default ({default * 1e3:g} ms ply)": default, "one world (1 ms)": 0.001}
+    models = {f"{name}{' (default)' if ply == default else ''}": ply
+              for name, ply in (("one world (1 ms)", 0.001), ("co-sim (2 ms ply)", 0.002))}
     print(f"MuJoCo {mujoco.__version__}; per trial (seed 0): simulated seconds per CPU second "
           "(one core) and per wall second of stepping after the warm-up; time and path")
     head = (f"{'method':11s} {'scene':12s} {'model':22s} {'RT cpu':>6s} {'RT wall':>7s} "
@@ -321,8 +323,8 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", default=None, help="setting names to run")
     ap.add_argument("--no-fr3", action="store_true", help="placeholder gripper only")
     ap.add_argument("--trials", nargs="*", metavar="METHOD", default=None,
-                    help="whole trials instead (all methods when none is named): the default "
-                         "physics against one world, side by side")
+                    help="whole trials instead (all methods when none is named): one world "
+                         "against the co-simulation, side by side")
     ap.add_argument("--scenes", nargs="+", default=["no_obstacle", "obstacle"])
     args = ap.parse_args()
     if args.trials is not None:
