@@ -289,7 +289,11 @@ def run_trials(methods: list[str], scenes: list[str]) -> None:
     """Each method and scene at seed 0, one world and the co-simulation in turn: real-time
     factors of the stepping, and the two models' time, path, strain and drape side by
     side."""
+    from comanip.experiments.operator.config import load_operator_config
     from comanip.experiments.trial import run_trial
+
+    # The same person in both: hands re-aimed at the 2 ms ply's rate.
+    person = load_operator_config(hand_rate_hz=500.0)
 
     default = load_workcell_config().physics.ply_timestep
     models = {f"{name}{' (default)' if ply == default else ''}": ply
@@ -306,7 +310,8 @@ def run_trials(methods: list[str], scenes: list[str]) -> None:
             for name, ply in models.items():
                 probe = _TrialProbe()
                 cfg = load_workcell_config(scene=scene, ply_timestep=ply)
-                r = run_trial(method, scene, 0, workcell_config=cfg, taps=[probe])
+                r = run_trial(method, scene, 0, operator_config=person, workcell_config=cfg,
+                              taps=[probe])
                 m = r.metrics
                 print(f"{method:11s} {scene:12s} {name:22s} {probe.cpu_rtf:6.2f} "
                       f"{probe.wall_rtf:7.2f} {m.time_s:7.2f} {m.path_m:6.3f} "

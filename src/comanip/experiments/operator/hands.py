@@ -23,13 +23,14 @@ Array = NDArray[np.float64]
 
 
 def hand_period(cfg: OperatorConfig, tick_s: float, ply_substeps: int) -> tuple[int, float]:
-    """The hands' period in control ticks and in seconds, for `cfg.hand_rate_hz`."""
+    """The hands' period in control ticks and in seconds: `cfg.hand_rate_hz`, or the ply
+    world's rate where that is slower (between its steps nothing the hands do is felt)."""
     every = round(1.0 / (cfg.hand_rate_hz * tick_s))
-    if every < 1 or abs(every * tick_s * cfg.hand_rate_hz - 1.0) > 1e-6 or every % ply_substeps:
+    if every < 1 or abs(every * tick_s * cfg.hand_rate_hz - 1.0) > 1e-6:
         raise ConfigError(
             f"operator.hand_rate_hz: {cfg.hand_rate_hz:g} Hz must be the control rate "
-            f"({1.0 / tick_s:g} Hz) divided by a whole multiple of the ply world's "
-            f"{ply_substeps} ticks (physics.ply_timestep)")
+            f"({1.0 / tick_s:g} Hz) divided by a whole number")
+    every = -(-every // ply_substeps) * ply_substeps  # whole ply steps
     return every, every * tick_s
 
 
