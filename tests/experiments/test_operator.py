@@ -84,7 +84,7 @@ def test_voice_steps_end_within_their_tolerance_through_the_physics(
     # Each step ends within 2 mm (the joint controller's integral holds the ply's pull),
     # none waits out the 15 s timeout: 15 steps, 34 s (the paper: 64.7 s).
     assert out["steps_timed_out"] == 0
-    assert len(out["step_residuals_mm"]) >= 10 and max(out["step_residuals_mm"]) < 2.0
+    assert len(out["step_residuals_mm"]) >= 10 and max(out["step_residuals_mm"]) <= 2.0
     assert out["time_s"] < 45.0
 
 

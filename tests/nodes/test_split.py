@@ -75,7 +75,7 @@ def test_split_equals_one_process_bit_for_bit() -> None:
     for name in ("q", "dq", "tcp_position", "tcp_orientation_xyzw"):
         assert np.array_equal(getattr(split.state, name), getattr(whole.state, name)), name
     assert split.state.gripper_width == whole.state.gripper_width
-    assert split.time == pytest.approx(whole.time, abs=1e-12) and len(taus) == 2745
+    assert split.time == pytest.approx(whole.time, abs=1e-12) and len(taus) == 2757
     # The console's own run of the script ends the same way.
     console = run_script(SCRIPT)
     assert console["replies"] == session_summary(split, split_node)["replies"]

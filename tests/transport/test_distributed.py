@@ -157,7 +157,10 @@ def test_spoken_commands_reach_the_robot_over_zenoh(tmp_path: Path, port: int) -
     speech_end = 0.3 + speech_bounds(said)[1]
     control = NodeProcess("control", port)
     coordinator = NodeProcess("coordinator", port, "--sync", "perception", "--until-idle")
-    perception = NodeProcess("perception", port, "--audio", str(wav))
+    # pocketsphinx: its endpointed reading is what the 0.2-0.6 s window below times (the
+    # default's Moonshine pass adds up to a second; tests/perception/speech covers it).
+    perception = NodeProcess("perception", port, "--audio", str(wav), "--backend",
+                             "pocketsphinx")
     try:
         out = coordinator.finish()
         control.finish()
