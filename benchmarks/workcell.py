@@ -292,7 +292,7 @@ def run_trials(methods: list[str], scenes: list[str]) -> None:
     from comanip.experiments.operator.config import load_operator_config
     from comanip.experiments.trial import run_trial
 
-    # The same person in both: hands re-aimed at the 2 ms ply's rate.
+    # The same person in both: hands re-aimed at the 2 ms ply's rate (the packaged 500 Hz).
     person = load_operator_config(hand_rate_hz=500.0)
 
     default = load_workcell_config().physics.ply_timestep

@@ -100,11 +100,12 @@ def test_the_hands_period_divides_the_physics_rates() -> None:
     from comanip.experiments.operator.hands import hand_period
 
     cfg = load_operator_config()
-    assert cfg.hand_rate_hz == 1000.0
-    assert hand_period(cfg, 0.001, 1) == (1, 0.001)  # one world at 1 kHz
-    assert hand_period(cfg, 0.001, 2) == (2, 0.002)  # the 2 ms ply: never between its steps
-    slow = dataclasses.replace(cfg, hand_rate_hz=500.0)
-    assert hand_period(slow, 0.001, 1) == (2, 0.002)
+    assert cfg.hand_rate_hz == 500.0
+    assert hand_period(cfg, 0.001, 1) == (2, 0.002)  # one world at 1 kHz
+    assert hand_period(cfg, 0.001, 2) == (2, 0.002)  # the 2 ms ply
+    fast = dataclasses.replace(cfg, hand_rate_hz=1000.0)
+    assert hand_period(fast, 0.001, 1) == (1, 0.001)
+    assert hand_period(fast, 0.001, 2) == (2, 0.002)  # never between two ply steps
     assert hand_period(dataclasses.replace(cfg, hand_rate_hz=250.0), 0.001, 3) == (6, 0.006)
     with pytest.raises(ConfigError, match="hand_rate_hz: 300 Hz must be the control rate"):
         hand_period(dataclasses.replace(cfg, hand_rate_hz=300.0), 0.001, 1)

@@ -17,10 +17,10 @@ hand_speed_mps: 0.2
 # 1-1.5 m/s); it also keeps any re-aim from jerking the ply.
 hand_max_speed_mps: 1.0
 # How often the simulated hands are re-aimed [Hz], at most: never faster than the ply's
-# world steps (500 Hz in the 2 ms co-simulation). A person's arm moves below 10 Hz, so any
-# rate far above that gives the same person (tests/experiments/test_operator.py runs a
-# trial at 1000 and at 500 Hz).
-hand_rate_hz: 1000.0
+# world steps. A person's arm moves below 10 Hz, so any rate far above that gives the same
+# person (tests/experiments/test_operator.py runs a trial at 1000 and at 500 Hz); 500 Hz is
+# the 2 ms co-simulation's ply rate, so one world and the co-simulation run the same person.
+hand_rate_hz: 500.0
 # Shortest deliberate corrective movement [s] (Fitts-type corrections of a few cm last
 # 0.4-0.8 s for a person moving a load).
 min_movement_s: 0.6
