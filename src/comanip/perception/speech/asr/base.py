@@ -108,3 +108,27 @@ def judge(text: str, confidence: float, threshold: float, audio_s: float,
 def with_times(rec: Recognition, latency_ms: float, decode_ms: float) -> Recognition:
     """rec with the wall-clock latency and decoding time of the recogniser that made it."""
     return replace(rec, latency_ms=latency_ms, decode_ms=decode_ms)
+
+
+class WholeUtterance:
+    """The start/feed/peek half of a Recogniser that decodes whole utterances: it only
+    collects the audio until finish()."""
+
+    _parts: list[Samples]
+
+    def start(self) -> None:
+        """Begin an utterance."""
+        self._parts = []
+
+    def feed(self, samples: Samples) -> None:
+        """Collect audio."""
+        self._parts.append(to_int16(np.asarray(samples)))
+
+    def peek(self) -> Recognition | None:
+        """Nothing before the end."""
+        return None
+
+    def collected(self) -> Samples:
+        """The open utterance's audio so far."""
+        return np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
+

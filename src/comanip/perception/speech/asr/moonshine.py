@@ -20,7 +20,7 @@ import numpy as np
 
 from comanip.errors import MissingDependencyError
 from comanip.language.numbers import number_to_words
-from comanip.perception.speech.asr.base import Recognition, judge, with_times
+from comanip.perception.speech.asr.base import Recognition, WholeUtterance, judge, with_times
 from comanip.perception.speech.asr.calibration import Logistic
 from comanip.perception.speech.asr.constrained import TokenConstraint, command_automaton
 from comanip.perception.speech.asr.moonshine_model import (
@@ -30,7 +30,7 @@ from comanip.perception.speech.asr.moonshine_model import (
     load_model,
     packaged_moonshine_model,
 )
-from comanip.perception.speech.audio import SAMPLE_RATE, Samples, to_int16
+from comanip.perception.speech.audio import SAMPLE_RATE, Samples
 
 # Fitted by `benchmarks/speech_confidence.py --quick` (390 clips of 5 calibration voices)
 MOONSHINE_CALIBRATION = Logistic((("ms_log_cost", -0.6241), ("ms_log_deficit", -2.9682)),
@@ -130,7 +130,7 @@ def search(model: MoonshineModel, constraint: TokenConstraint, audio: np.ndarray
     return Decoded(text.strip(), score, deficit, len(tokens) - 2)
 
 
-class MoonshineRecogniser:
+class MoonshineRecogniser(WholeUtterance):
     """Moonshine base, decoding only sentences of the command grammar."""
 
     name = "moonshine"
@@ -146,22 +146,6 @@ class MoonshineRecogniser:
         self.constraint = _constraint(self.model)
         self._parts: list[Samples] = []
         self.last: Decoded | None = None  # the last utterance's search result (features)
-
-    def start(self) -> None:
-        """Begin an utterance."""
-        self._parts = []
-
-    def feed(self, samples: Samples) -> None:
-        """Collect audio (the encoder hears whole utterances)."""
-        self._parts.append(to_int16(np.asarray(samples)))
-
-    def peek(self) -> Recognition | None:
-        """Moonshine cannot tell before the end."""
-        return None
-
-    def collected(self) -> Samples:
-        """The open utterance's audio so far."""
-        return np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
 
     def finish(self) -> Recognition:
         """Encode, search the grammar, judge."""

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from comanip.errors import MissingDependencyError
-from comanip.perception.speech.asr.base import Recognition, judge, with_times
-from comanip.perception.speech.audio import SAMPLE_RATE, Samples, SpeechError, to_int16
+from comanip.perception.speech.asr.base import Recognition, WholeUtterance, judge, with_times
+from comanip.perception.speech.audio import SAMPLE_RATE, Samples, SpeechError
 from comanip.perception.speech.grammar import ANSWERS, CHATTER, interpret
 
 
@@ -64,7 +64,7 @@ class WhisperConfig:
     cpu_threads: int = 0  # 0: CTranslate2's default (all cores)
 
 
-class WhisperRecogniser:
+class WhisperRecogniser(WholeUtterance):
     """faster-whisper, prompted with the command list; its text is snapped to a command."""
 
     name = "whisper"
@@ -92,22 +92,10 @@ class WhisperRecogniser:
             " ".join(p.split()[:3]) for p in canonical_phrases())) + "."
         self._parts: list[Samples] = []
 
-    def start(self) -> None:
-        """Begin an utterance."""
-        self._parts = []
-
-    def feed(self, samples: Samples) -> None:
-        """Collect audio (whisper decodes whole utterances)."""
-        self._parts.append(to_int16(np.asarray(samples)))
-
-    def peek(self) -> Recognition | None:
-        """Whisper cannot tell before the end."""
-        return None
-
     def finish(self) -> Recognition:
         """Transcribe, snap to the language, judge."""
         t0 = time.perf_counter()
-        x = np.concatenate(self._parts) if self._parts else np.zeros(0, dtype=np.int16)
+        x = self.collected()
         audio_s = x.size / SAMPLE_RATE
         segments, _info = self._model.transcribe(
             x.astype(np.float32) / 32768.0, language="en", beam_size=self.cfg.beam_size,
