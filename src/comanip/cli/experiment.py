@@ -9,6 +9,7 @@ from typing import Any
 
 from comanip.cli.args import FINITE, POSITIVE_INT, POSITIVE_S, SEED
 from comanip.cli.config import add_config_arg, config_overrides
+from comanip.errors import ComanipError
 from comanip.experiments.metrics import METHODS
 from comanip.experiments.options import add_experiment_outputs, add_trial_outputs, trial_taps
 from comanip.sim.workcell.config import SCENES
@@ -100,6 +101,35 @@ def _experiment(args: argparse.Namespace) -> int:
     return 0 if not failed else 1
 
 
+def _calibrate(args: argparse.Namespace) -> int:
+    import shlex
+    from pathlib import Path
+
+    from comanip.experiments.calibrate import (
+        calibrate,
+        fitted_yaml,
+        load_calibration_spec,
+        main_progress,
+    )
+
+    out = Path(args.out)
+    if out.is_dir():
+        raise ComanipError(f"--out {out} is a folder; give the YAML file to write")
+    spec = load_calibration_spec(args.spec) if args.spec else load_calibration_spec()
+    result = calibrate(args.cells, spec, jobs=args.jobs, seed=args.seed,
+                       progress=None if args.json else main_progress)
+    command = "comanip calibrate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    text = fitted_yaml(result, spec, command)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text, encoding="utf-8")
+    if args.json:
+        print(json.dumps({"values": result.values, "evaluations": len(result.evaluations),
+                          "out": str(out)}))
+    else:
+        print(text, end="")
+    return 0
+
+
 def _voice(args: argparse.Namespace) -> Any:
     """The simulated person's voice (audio speech only)."""
     if args.speech != "audio":
@@ -171,3 +201,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_arg(e)
     add_experiment_outputs(e)
     e.set_defaults(func=_experiment)
+    c = subparsers.add_parser(
+        "calibrate", help="fit the operator's pace parameters to the paper's times",
+        description="Fit the simulated operator's pace parameters (config/calibration.yaml: "
+        "one per method, each within its human range) to the paper's Table I times on the "
+        "given cells, and write them as a --config file. Progress goes to stderr; the "
+        "fitted file is printed too.")
+    c.add_argument("--cells", nargs="+", default=["no_obstacle"], choices=SCENES,
+                   help="the scene(s) whose cells are fitted (default no_obstacle); the "
+                        "others are left to predict")
+    c.add_argument("--out", required=True, metavar="FILE.yaml",
+                   help="the YAML file of fitted values to write (`operator:` section)")
+    c.add_argument("--seed", type=SEED, default=None,
+                   help="the experiment's seed whose trials are fitted (default: the spec's)")
+    c.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
+                   help="parallel processes, >= 1 (default 2)")
+    c.add_argument("--spec", default=None, metavar="FILE.yaml",
+                   help="what to fit (default: the packaged config/calibration.yaml)")
+    c.add_argument("--json", action="store_true",
+                   help='print one JSON object: {"values": ..., "evaluations": N, "out": ...}')
+    c.set_defaults(func=_calibrate)

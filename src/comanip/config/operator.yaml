@@ -2,7 +2,10 @@
 # Every number has its source or reasoning beside it. These are NOT tuned to the paper's
 # Table I: they describe a careful person handling an expensive, delicate prepreg sheet.
 # Units SI. Each value lives here only: experiments/operator/config.py declares the keys
-# and their allowed ranges. Loaded by comanip.experiments.operator.config's
+# and their allowed ranges. The four that set the methods' pace (decision_s,
+# wrist_speed_mps, pull_speed_mps, reposition_s) are fitted to the paper's no-obstacle
+# cells by `comanip calibrate`, within the human ranges and sources of calibration.yaml;
+# their values live in operator_fitted.yaml, which the command writes. Loaded by comanip.experiments.operator.config's
 # load_operator_config; override any key with `comanip trial|experiment --config FILE`
 # (section `operator:`).
 
@@ -64,10 +67,8 @@ correction_gain: 1.5
 # Within this distance of the mark the person takes the ply's edge by the gripper and
 # places it by hand (the paper: "by pulling or moving the ply while the robot follows").
 guide_radius_m: 0.15
-# Compliance: to place the edge by hand the person, who holds the far corners 0.9 m away,
-# lets them rest and moves round to the gripper: about a metre of careful side-steps
-# beside the mold plus taking hold of the edge, 2-4 s.
-reposition_s: 3.0
+# Compliance and hybrid: to place the edge by hand the person, who holds the far corners
+# 0.9 m away, lets them rest and moves round to the gripper (`reposition_s`, fitted).
 # How the person's hands follow a ply that the robot leads (voice, predefined): a
 # first-order lag of this time constant [s] (visuomotor tracking of a slowly moving
 # target, 0.2-0.4 s).
@@ -97,8 +98,7 @@ speech_words_per_s: 2.2
 # in the paper's edge SDK; pocketsphinx measured here: ~0.3 s endpoint + 21 ms).
 recognition_delay_s: 0.35
 # Voice: after a step finishes, the person looks, judges the remaining error and chooses
-# the next command [s] (reaction plus choosing one of 6 directions and a distance).
-decision_s: 1.2
+# the next command (`decision_s`, fitted).
 # The paper's stepwise voice method: 10 cm steps; the last step of an axis is said as the
 # remaining distance in whole centimetres.
 voice_step_m: 0.1
@@ -113,13 +113,8 @@ camera_rate_hz: 30.0
 camera_latency_s: 0.06
 camera_noise_m: 0.01
 # Wrist tracking couples the person to the robot by sight only: no pull tells them that the
-# robot lags or that the sheet is tightening (the paper's offset leaves it 5 cm of slack),
-# so they move while watching the gripper. Visually guided coordination with a partner is
-# markedly slower than haptically coupled transport; take half the carrying speed.
-wrist_speed_factor: 0.5
-# Pulling a zero-stiffness robot through the sheet, the person keeps the sheet taut but
-# unstressed and, in 3-D, pulls diagonally upward (the paper's "limitations"): a careful,
-# slower walk than carrying alone.
-pull_speed_factor: 0.6
+# robot lags or that the sheet is tightening, so they move while watching the gripper
+# (`wrist_speed_mps`, fitted). Pulling a zero-stiffness robot through the sheet
+# (compliance), the person keeps it taut but unstressed (`pull_speed_mps`, fitted).
 # Hybrid: the person switches from wrist tracking to voice when the ply is this close [m].
 hybrid_near_m: 0.08

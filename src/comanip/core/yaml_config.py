@@ -186,10 +186,24 @@ class Section(Generic[C]):
     name: str  # the section's key in a file of overrides, e.g. "operator"
     cls: type[C]
     path: pathlib.Path
+    # A packaged file of overrides by section (`--config`'s format) whose `name` section
+    # goes on top of `path`: values a command fitted (comanip calibrate's output).
+    fitted: pathlib.Path | None = None
+
+    def packaged(self) -> dict[str, Any]:
+        """The packaged values: `path`, then the fitted file's section."""
+        data = read_mapping(self.path, f"{self.name} config")
+        if self.fitted is not None:
+            layer = read_mapping(self.fitted, f"fitted {self.name} config").get(self.name)
+            if not isinstance(layer, Mapping):
+                raise ConfigError(f"fitted {self.name} config {self.fitted} lacks the "
+                                  f"mapping `{self.name}:`")
+            data = merged(data, layer)
+        return data
 
     def load(self, *layers: Mapping[str, Any]) -> C:
         """The packaged values with each layer of overrides on top, validated."""
-        data = read_mapping(self.path, f"{self.name} config")
+        data = self.packaged()
         for layer in layers:
             data = merged(data, layer)
         return from_mapping(self.cls, data, f"{self.name} ")

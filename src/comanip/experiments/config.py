@@ -22,6 +22,9 @@ from comanip.sim.workcell.config import Scene, WorkcellConfig
 from comanip.sim.workcell.loader import WORKCELL, workcell_overrides
 
 SECTIONS: dict[str, Section[Any]] = {s.name: s for s in (OPERATOR, WORKCELL, SAFETY)}
+# `comanip calibrate`'s output says how its values were fitted under this key; a --config
+# file may carry it, and it configures nothing.
+PROVENANCE = "calibration"
 Overrides = Mapping[str, Mapping[str, Any]]
 
 
@@ -58,7 +61,8 @@ def read_config_file(path: str | pathlib.Path) -> dict[str, dict[str, Any]]:
     """A YAML file of overrides by section, checked whole (every section loads with it) so
     that a bad key stops a command before it runs; ConfigErrors name the file, section and
     key."""
-    overrides = read_overrides(path, SECTIONS)
+    overrides = read_overrides(path, [*SECTIONS, PROVENANCE])
+    overrides.pop(PROVENANCE, None)
     if "scene" in overrides.get("workcell", {}):
         raise ConfigError(f"{path}: workcell: `scene` is chosen per trial (--scene, "
                           "--scenes), not in a config file")

@@ -31,6 +31,7 @@ from comanip.experiments.metrics import (
     cell_key,
 )
 from comanip.experiments.record import TrialRecord
+from comanip.experiments.validation import validation_lines, validation_rows
 
 # (method, scene) -> (average time [s], path length [m]) as in the paper's Table I.
 PaperTable = dict[tuple[str, str], tuple[float, float]]
@@ -466,7 +467,7 @@ def _markdown(
     if "config" in run_info:
         lines.append("- Config: every effective value in results.json, run.config")
     shown = {"seed", "wall_time_s", "real_time_factor", "stepping_real_time_factor", "versions",
-             "config"}
+             "config", "calibration"}
     lines += [f"- {k}: {json.dumps(_jsonable(v))}" for k, v in run_info.items() if k not in shown]
     lines += [
         "",
@@ -518,6 +519,8 @@ def _markdown(
         f"| {c.peak_ply_strain:.3g} | {1000 * c.placement_error_m:.1f} |"
         for c in cells
     ]
+    calibration = run_info.get("calibration")
+    lines += validation_lines(validation_rows(metrics, paper, calibration), calibration)
     lines += _step_lines(metrics)
     lines += _speech_lines(metrics)
     held = sum(ch.holds for ch in checks)
@@ -578,6 +581,7 @@ def write_report(
     results = {
         "trials": [m.to_json() for m in metrics],
         "cells": [c.to_json() for c in cells],
+        "validation": validation_rows(metrics, paper, run_info.get("calibration")),
         "run": run_info,
     }
     paths["results"].write_text(json.dumps(_jsonable(results), indent=1, allow_nan=False) + "\n")

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from comanip.errors import ComanipError
 from comanip.experiments.config import Overrides, TrialConfig, trial_config
 from comanip.experiments.metrics import METHODS
+from comanip.experiments.operator.config import fit_provenance
 from comanip.experiments.record import TrialRecord
 from comanip.experiments.report import write_report
 from comanip.experiments.trial import TrialResult, run_trial
@@ -54,8 +55,10 @@ def trial_specs(methods: Sequence[str], scenes: Sequence[str], reps: int, seed: 
             for s in scenes for m in methods for r in range(reps)]
 
 
-def _run(spec: TrialSpec, config: TrialConfig, speech: str = "typed",
-         voice: VoiceConfig | None = None, record_dir: str | None = None) -> TrialResult:
+def run_trial_spec(spec: TrialSpec, config: TrialConfig, speech: str = "typed",
+                   voice: VoiceConfig | None = None, record_dir: str | None = None
+                   ) -> TrialResult:
+    """One trial of the matrix under `config` (picklable, for worker processes)."""
     cfg = config.for_scene(spec.scene)
     taps: list[Any] = []
     if record_dir is not None:
@@ -107,7 +110,7 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         raise ExperimentError(f"--jobs must be >= 1, got {jobs}")
     if executor not in ("processes", "ray"):
         raise ExperimentError(f"unknown executor {executor!r}; known: processes, ray")
-    run = functools.partial(_run, config=config, speech=speech, voice=voice,
+    run = functools.partial(run_trial_spec, config=config, speech=speech, voice=voice,
                             record_dir=None if record_dir is None else str(record_dir))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -160,6 +163,9 @@ def run_experiment(methods: Sequence[str] = METHODS, scenes: Sequence[str] = SCE
         "pick": list(cell.pick_position),
         "config": recorded,
     }
+    calibration = fit_provenance()
+    if calibration is not None:
+        run_info["calibration"] = calibration
     if speech != "typed":
         from comanip.perception.speech.inloop import VoiceConfig
 

@@ -9,7 +9,12 @@ from typing import Any
 
 from comanip.core.yaml_config import Section, bounds, check_fields, check_range
 
-DEFAULT_OPERATOR_CONFIG = Path(__file__).resolve().parents[2] / "config" / "operator.yaml"
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+DEFAULT_OPERATOR_CONFIG = CONFIG_DIR / "operator.yaml"
+# The parameters that set each method's pace, as `comanip calibrate` fitted them (their
+# human ranges and sources: CALIBRATION_CONFIG).
+FITTED_OPERATOR_CONFIG = CONFIG_DIR / "operator_fitted.yaml"
+CALIBRATION_CONFIG = CONFIG_DIR / "calibration.yaml"
 
 
 @dataclass(frozen=True)
@@ -47,8 +52,8 @@ class OperatorConfig:
     camera_latency_s: float = field(metadata=bounds(0.0, 1.0))
     camera_noise_m: float = field(metadata=bounds(0.0, 0.5))
     hybrid_near_m: float = field(metadata=bounds(0.0, 1.0))
-    wrist_speed_factor: float = field(metadata=bounds(0.0, 2.0, open_lo=True))
-    pull_speed_factor: float = field(metadata=bounds(0.0, 2.0, open_lo=True))
+    wrist_speed_mps: float = field(metadata=bounds(0.0, 3.0, open_lo=True))
+    pull_speed_mps: float = field(metadata=bounds(0.0, 3.0, open_lo=True))
     time_limit_s: float = 180.0  # a trial that has not settled by then fails
 
     def __post_init__(self) -> None:
@@ -56,10 +61,26 @@ class OperatorConfig:
         check_range("time_limit_s", self.time_limit_s, 0.0, 3600.0, open_lo=True)
 
 
-OPERATOR = Section("operator", OperatorConfig, DEFAULT_OPERATOR_CONFIG)
+OPERATOR = Section("operator", OperatorConfig, DEFAULT_OPERATOR_CONFIG, FITTED_OPERATOR_CONFIG)
 
 
 def load_operator_config(path: str | Path | None = None, **overrides: Any) -> OperatorConfig:
     """The packaged config/operator.yaml, the overrides of the YAML at `path` on top, then
     `overrides` (key=value)."""
     return OPERATOR.load_file(path, overrides)
+
+
+def fit_provenance(path: str | Path = FITTED_OPERATOR_CONFIG) -> dict[str, Any] | None:
+    """How the packaged fitted values came about (their file's `calibration:` block: the
+    command, seed, date, fitted cells) and the methods they pace; None if not on record."""
+    from comanip.core.yaml_config import read_mapping
+
+    data = read_mapping(path, "fitted operator config")
+    block = data.get("calibration")
+    if not isinstance(block, dict):
+        return None
+    spec = read_mapping(CALIBRATION_CONFIG, "calibration config").get("parameters") or {}
+    fitted = set(data.get("operator") or {})
+    methods = [entry["method"] for name, entry in spec.items() if name in fitted]
+    keep = ("command", "date", "seed", "cells")
+    return {**{k: block[k] for k in keep if k in block}, "methods": methods}

@@ -68,7 +68,7 @@ def _start_following(op: Operator, t: float, state: RobotState) -> None:
         op.phase = "following"
     elif op.phase == "following" and op.idle() and op.node.wrist_following:
         op.plan.start(t + op.cfg.reaction_s, op.plan.anchor,
-                      speed=op.cfg.hand_speed_mps * op.cfg.wrist_speed_factor)
+                      speed=op.cfg.wrist_speed_mps)
         op.phase = "transport"
 
 
@@ -107,7 +107,7 @@ class Compliance:
             op.plan.anchor = state.tcp_position.copy()
             self.steering.begin(op.plan.anchor)
             op.plan.start(t + cfg.reaction_s, op.plan.anchor,
-                          speed=cfg.hand_speed_mps * cfg.pull_speed_factor)
+                          speed=cfg.pull_speed_mps)
             self.steering.active = True
             op.phase = "transport"
         elif op.phase == "transport":
@@ -132,7 +132,7 @@ class Voice:
             self.targets = op.plan.waypoints(state.tcp_position.copy())[1:]
             op.phase, op.next_decision = "steps", t + 0.5
             return
-        if op.phase != "steps" or t < op.next_decision or not op.idle():
+        if op.phase != "steps" or t < op.next_decision or not op.decided(t):
             return
         while self.targets:
             target = self.targets[0]
@@ -146,7 +146,6 @@ class Voice:
                 command = voice_step(error, cfg, deadband)
             if command is not None:
                 op.say(t, command)
-                op.next_decision = t + cfg.decision_s
                 return
             self.targets.pop(0)
         op.phase = "done"
@@ -205,7 +204,9 @@ class Hybrid:
 
     def __init__(self, op: Operator) -> None:
         self.op = op
-        self.steering = _steering(op, 0.0)
+        # Hand guiding at the end: as in compliance, the person, who held the far corners,
+        # moves round to the gripper first.
+        self.steering = _steering(op, op.cfg.reposition_s)
         self.wrist = _wrist(op)
 
     def move_hands(self, t: float, state: RobotState) -> None:
@@ -231,13 +232,12 @@ class Hybrid:
                     path is not None and path.done(t)):
                 op.say(t, "stop following")
                 self.wrist.camera_on = False
-                op.phase, op.next_decision = "voice", t + cfg.decision_s
+                op.phase = "voice"
             return
-        if op.phase == "voice" and t >= op.next_decision and op.idle():
+        if op.phase == "voice" and op.decided(t):
             command = voice_step(op.perceived_error(state), cfg, 0.03)
             if command is not None:
                 op.say(t, command)
-                op.next_decision = t + cfg.decision_s
             else:
                 op.say(t, "allow compliance x y z")
                 op.phase = "guide_wait"

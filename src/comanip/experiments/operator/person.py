@@ -54,6 +54,7 @@ class Operator:
         self.phase = "start"
         self.next_decision = 0.0
         self.t_begin: float | None = None
+        self._idle_since: float | None = None  # since when idle, for decided()
         self._next_tick = 0.0
         self._ticks = 0
         # Parts of the method that look before each decision tick, or act after every tick.
@@ -92,6 +93,16 @@ class Operator:
     def idle(self) -> bool:
         """True when the person is not speaking and the robot has nothing to do."""
         return not self.speaking and not self.node.busy
+
+    def decided(self, t: float) -> bool:
+        """True once the person, idle, has looked at the result of the last command for
+        `decision_s`: the next command is chosen after a step ends, not while it runs."""
+        if not self.idle():
+            self._idle_since = None
+            return False
+        if self._idle_since is None:
+            self._idle_since = t
+        return t + 1e-9 >= self._idle_since + self.cfg.decision_s
 
     def carry(self, t: float) -> None:
         """The hands carry the sheet with its edge on the plan (still without a plan)."""
