@@ -42,7 +42,8 @@ NOT_REPORTING = {
     "comanip command grammar": "prints the JSGF grammar itself",
 }
 # Reporting subcommands checked on bad input only (see the module docstring).
-HEAVY = {"comanip trial", "comanip experiment", "comanip listen", "comanip node"}
+HEAVY = {"comanip trial", "comanip experiment", "comanip listen", "comanip node",
+         "comanip calibrate", "comanip sensitivity"}
 STREAMING = {"comanip vision track", "comanip listen", "comanip node"}
 
 

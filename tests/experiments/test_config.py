@@ -18,7 +18,7 @@ def test_overrides_change_only_their_keys_and_the_record_rebuilds_the_config() -
                                     "safety": {"force": {"limit_n": 30.0}},
                                     "workcell": {"ply": {"mass": 0.35}}}, ply_timestep=0.002)
     assert (cfg.operator.reaction_s, packaged.operator.reaction_s) == (0.4, 0.5)
-    assert cfg.operator.decision_s == packaged.operator.decision_s == 1.2
+    assert cfg.operator.decision_s == packaged.operator.decision_s
     assert (cfg.safety.force.limit_n, cfg.safety.force.release_n) == (30.0, 25.0)
     assert (cfg.workcell.ply.mass, cfg.workcell.ply.length) == (0.35, 0.9)
     assert cfg.workcell.physics.ply_timestep == 0.002 and cfg.workcell.scene == "obstacle"

@@ -34,7 +34,7 @@ def test_experiment_records_one_file_per_trial(tmp_path: Path,
     seen: list[Any] = []
     monkeypatch.setattr(runner, "run_trial", lambda *a, **k: seen.append((a, k["taps"])))
     spec = runner.trial_specs(["wrist"], ["obstacle"], 2, seed=0)[1]
-    runner._run(spec, trial_config(), record_dir=str(tmp_path))
+    runner.run_trial_spec(spec, trial_config(), record_dir=str(tmp_path))
     (method, scene, seed), taps = seen[0]
     assert (method, scene, seed) == ("wrist", "obstacle", spec.seed)
     assert taps[0].path == tmp_path / "wrist_obstacle_1.mcap"

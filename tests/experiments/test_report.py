@@ -170,8 +170,8 @@ def test_writes_every_file(report: dict[str, Path]) -> None:
 
 def test_results_json_schema(report: dict[str, Path]) -> None:
     data = json.loads(report["results"].read_text())
-    assert set(data) == {"trials", "cells", "run"}
-    assert len(data["trials"]) == 30 and len(data["cells"]) == 10
+    assert set(data) == {"trials", "cells", "validation", "run"}
+    assert len(data["trials"]) == 30 and len(data["validation"]) == 10 and len(data["cells"]) == 10
     trial = data["trials"][0]
     assert {"method", "scene", "seed", "success", "time_s", "path_m", "force_mean_n",
             "force_peak_n", "time_to_within_s", "n_commands", "steps_timed_out",
@@ -201,7 +201,8 @@ def test_report_markdown(report: dict[str, Path]) -> None:
     # One Table I row per cell: simulation, paper and the ratio.
     row = next(line for line in md.splitlines() if line.startswith("| predefined | obstacle |"))
     assert "| 11.5 |" in row and "± " in row and row.count("|") == 9
-    assert md.count("| compliance | no_obstacle |") == 2  # Table I and the extra metrics
+    # Table I, the calibration's cells and the extra metrics.
+    assert md.count("| compliance | no_obstacle |") == 3
     assert "- [x] no_obstacle: predefined fastest: predefined 9." in md
     assert (
         "- [x] obstacle: compliance faster than wrist: compliance 2" in md

@@ -145,11 +145,6 @@ class Perception:
         self.bus.wait_until(lambda: False, seconds)
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("COMANIP_FRANKY_NODE_TEST"),
-                    reason="opt-in (COMANIP_FRANKY_NODE_TEST=1): three processes and the "
-                           "simulator on 2 cores still miss franky's 50 ms watchdog once in a "
-                           "while when other jobs load the machine (the control node's own "
-                           "pacing no longer does)")
 def test_the_control_process_drives_franky_sim(franky_sim: Any, port: int) -> None:
     """The whole system on franky-sim: "move forward", STOP, the gripper, wrist following,
     and a stall past franky's watchdog (SIGSTOP), which is the only reflex: the robot

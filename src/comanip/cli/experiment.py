@@ -1,4 +1,5 @@
-"""`comanip trial` and `comanip experiment`: the paper's section V in simulation."""
+"""`comanip trial`, `experiment`, `calibrate` and `sensitivity`: the paper's section V in
+simulation, and the operator model's fit to it."""
 
 from __future__ import annotations
 
@@ -130,6 +131,20 @@ def _calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sensitivity(args: argparse.Namespace) -> int:
+    from comanip.experiments.sensitivity import register_progress, run_sensitivity
+
+    data = run_sensitivity(args.out, args.scene, args.jobs, args.seed,
+                           progress=None if args.json else register_progress("sensitivity"))
+    if args.json:
+        print(json.dumps(data))
+    else:
+        held = sum(r["ranking_holds"] for r in data["rows"])
+        print(f"baseline ranking {' < '.join(data['baseline_ranking'])}; it survives {held} "
+              f"of {len(data['rows'])} range ends; report: {args.out}/sensitivity.md")
+    return 0
+
+
 def _voice(args: argparse.Namespace) -> Any:
     """The simulated person's voice (audio speech only)."""
     if args.speech != "audio":
@@ -221,3 +236,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--json", action="store_true",
                    help='print one JSON object: {"values": ..., "evaluations": N, "out": ...}')
     c.set_defaults(func=_calibrate)
+    v = subparsers.add_parser(
+        "sensitivity", help="the methods' times over the operator's human ranges",
+        description="Run every method at the fitted operator, then each fitted parameter at "
+        "the ends of its human range (config/calibration.yaml), one trial each, and write "
+        "sensitivity.json, sensitivity.md and sensitivity.png: how each method's time moves "
+        "and whether the methods' ranking survives. Progress goes to stderr.")
+    v.add_argument("--out", default="results", metavar="DIR",
+                   help="output folder (default results/)")
+    v.add_argument("--scene", default="no_obstacle", choices=SCENES)
+    v.add_argument("--seed", type=SEED, default=0, help="the experiment seed, >= 0 (default 0)")
+    v.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
+                   help="parallel processes, >= 1 (default 2)")
+    v.add_argument("--json", action="store_true", help="print sensitivity.json's object")
+    v.set_defaults(func=_sensitivity)

@@ -3,7 +3,8 @@
 # cells given (--cells no_obstacle); the other scene is then predicted without a refit.
 # Loaded by comanip.experiments.calibrate; the fitted values go to operator_fitted.yaml.
 #
-# One parameter per method, fitted in this order, each given the values fitted before it:
+# One parameter per method, fitted in this order on that method's trials, each given the
+# values fitted before it (`acts_on`: every method whose pace the parameter sets):
 # a 1-D bounded search (scipy.optimize.minimize_scalar, method "bounded") of the squared
 # log ratio of the method's mean trial time to the paper's. Predefined has none: the robot
 # sets its pace.
@@ -21,6 +22,7 @@ parameters:
   decision_s:
     method: voice
     range: [0.6, 3.0]
+    acts_on: [voice, hybrid]
   # The mean speed of the hand the robot follows by sight (wrist tracking). The upper end:
   # carrying a bulky object with a partner, people move at a mean 0.2-0.3 m/s (Reed &
   # Peshkin 2008; Mielke et al. 2017). The lower end is a judgement, not a source: without
@@ -30,6 +32,7 @@ parameters:
   wrist_speed_mps:
     method: wrist
     range: [0.03, 0.3]
+    acts_on: [wrist, hybrid]
   # Hybrid and compliance: letting the far corners rest and moving round the mold to the
   # gripper, about a metre of careful side-steps (slow gait 0.3-0.6 m/s; Bohannon 1997's
   # comfortable gait is 1.3-1.4 m/s) and a reach to grasp the edge (0.6-1.0 s; Jeannerod
@@ -37,6 +40,7 @@ parameters:
   reposition_s:
     method: hybrid
     range: [1.5, 6.0]
+    acts_on: [hybrid, compliance]
   # The mean speed at which the person walks the ply while pulling the zero-stiffness robot
   # through it (compliance). The upper end: the carrying speeds above (0.2-0.3 m/s). The
   # lower end is a judgement: pulling an uncured sheet that must not be strained, at a
@@ -44,3 +48,4 @@ parameters:
   pull_speed_mps:
     method: compliance
     range: [0.05, 0.3]
+    acts_on: [compliance]

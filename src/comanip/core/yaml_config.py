@@ -221,12 +221,15 @@ class Section(Generic[C]):
         return from_mapping(self.cls, data, f"{self.name} ")
 
 
-def read_overrides(path: str | pathlib.Path, sections: Iterable[str]
-                   ) -> dict[str, dict[str, Any]]:
+def read_overrides(path: str | pathlib.Path, sections: Iterable[str],
+                   ignored: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
     """A YAML file of overrides by section (`operator: {reaction_s: 0.4}`); an unknown
-    section, or one that is not a mapping, is a ConfigError naming it."""
+    section, or one that is not a mapping, is a ConfigError naming it; `ignored` keys
+    (notes that configure nothing) are read past."""
     allowed = sorted(sections)
     data = read_mapping(path, "config")
+    for key in ignored:
+        data.pop(key, None)
     unknown = sorted(set(data) - set(allowed))
     if unknown:
         raise ConfigError(f"{path}: unknown config section(s) {unknown}; allowed: {allowed}")

@@ -39,9 +39,10 @@ class FitParameter:
     """One fitted operator parameter: the method it paces and its human range."""
 
     name: str
-    method: str
+    method: str  # the method whose trials it is fitted on
     lo: float
     hi: float
+    acts_on: tuple[str, ...]  # every method whose pace it sets (`method` among them)
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,11 @@ def load_calibration_spec(path: str | Path = CALIBRATION_CONFIG) -> CalibrationS
         if not allowed[0] <= lo < hi <= allowed[1]:
             raise ConfigError(f"{where}: {name}: range [{lo}, {hi}] must be increasing and "
                               f"inside the parameter's bounds {list(allowed)}")
-        params.append(FitParameter(name, str(entry["method"]), lo, hi))
+        acts_on = tuple(entry.get("acts_on") or (entry["method"],))
+        if entry["method"] not in acts_on or not set(acts_on) <= set(METHODS):
+            raise ConfigError(f"{where}: {name}: `acts_on` must be methods, `method` among "
+                              "them")
+        params.append(FitParameter(name, str(entry["method"]), lo, hi, acts_on))
     if not params:
         raise ConfigError(f"{where}: no parameters to fit")
     try:

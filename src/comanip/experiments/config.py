@@ -61,8 +61,7 @@ def read_config_file(path: str | pathlib.Path) -> dict[str, dict[str, Any]]:
     """A YAML file of overrides by section, checked whole (every section loads with it) so
     that a bad key stops a command before it runs; ConfigErrors name the file, section and
     key."""
-    overrides = read_overrides(path, [*SECTIONS, PROVENANCE])
-    overrides.pop(PROVENANCE, None)
+    overrides = read_overrides(path, SECTIONS, ignored=(PROVENANCE,))
     if "scene" in overrides.get("workcell", {}):
         raise ConfigError(f"{path}: workcell: `scene` is chosen per trial (--scene, "
                           "--scenes), not in a config file")
