@@ -27,31 +27,62 @@ def test_every_trial_succeeds(experiment: dict[str, Any]) -> None:
     assert not failed
 
 
-# The paper's orderings that the simulation reproduces reliably, in every scene, from a
-# single repetition. The report checks all 14; "compliance faster than wrist" holds in the
-# 3-repetition means but by 1-3 s (a single obstacle trial can tie), "wrist lowest mean
-# force" and "voice path longest" not in every cell: see the README.
+# The paper's orderings that the simulation reproduces in every scene from a single
+# repetition (seed 0's trials). The report checks all 14; two do not hold here: "voice path
+# longest" (the wrist-following methods' paths are 1.3-1.5x the paper's: at the fitted
+# 3.4 cm/s the robot wanders on the camera's noise; see docs/experiment.md's known limits),
+# and "wrist lowest mean force" with the obstacle, where one trial's catches on the bar
+# decide between wrist and hybrid (1.90 against 1.85 N for seed 0).
 REQUIRED = (
     "predefined fastest",
     "voice slowest",
+    "compliance faster than wrist",
+    "predefined path shortest",
     "compliance highest mean force",
 )
+# Held-out (obstacle) cells whose time and path ratios against the paper one repetition
+# puts inside the calibration's held-out bands (time 20 %, path 15 %): the methods whose
+# trials spread little from seed to seed. Hybrid's time is bimodal (4 or 5 commands,
+# 29-42 s over seeds: seed 0 is 0.79x), and the wrist-following paths are long (above), so
+# those are checked in the 3-repetition reference run's report, not here.
+HELD_OUT_TIME = ("compliance", "voice", "wrist", "predefined")
+HELD_OUT_PATH = ("compliance", "voice", "predefined")
+
+
+def _metrics(experiment: dict[str, Any]) -> list[Any]:
+    import dataclasses
+
+    from comanip.experiments.metrics import TrialMetrics
+
+    names = {f.name for f in dataclasses.fields(TrialMetrics)}  # not the run figures
+    return [TrialMetrics.from_json({k: v for k, v in t.items() if k in names})
+            for t in experiment["trials"]]
 
 
 @pytest.mark.slow
 def test_the_papers_orderings_hold(experiment: dict[str, Any]) -> None:
-    import dataclasses
+    from comanip.experiments.metrics import aggregate
 
-    from comanip.experiments.metrics import TrialMetrics, aggregate
-
-    names = {f.name for f in dataclasses.fields(TrialMetrics)}  # not the run figures
-    metrics = [TrialMetrics.from_json({k: v for k, v in t.items() if k in names})
-               for t in experiment["trials"]]
-    checks = check_orderings(aggregate(metrics))
+    checks = check_orderings(aggregate(_metrics(experiment)))
     required = [c for c in checks if any(name in c.name for name in REQUIRED)]
     assert len(required) == 2 * len(REQUIRED)
     broken = [f"{c.name}: {c.detail}" for c in required if not c.holds]
     assert not broken
+
+
+@pytest.mark.slow
+def test_held_out_cells_are_predicted_within_their_bands(experiment: dict[str, Any]) -> None:
+    results = json.loads((experiment["out"] / "results.json").read_text())
+    rows = {r["method"]: r for r in results["validation"] if r["scene"] == "obstacle"}
+    assert {r["role"] for r in rows.values()} == {"held out"}
+    assert results["run"]["calibration"]["cells"] == ["no_obstacle"]
+    off = [(m, rows[m]["time_ratio"]) for m in HELD_OUT_TIME if not rows[m]["time_in_band"]]
+    off += [(m, rows[m]["path_ratio"]) for m in HELD_OUT_PATH if not rows[m]["path_in_band"]]
+    assert not off
+    # The fitted cells of the same run are within the fitted 10 % in time, hybrid aside.
+    fitted = [r for r in results["validation"] if r["role"] == "fitted"
+              and r["method"] != "hybrid"]
+    assert len(fitted) == 3 and all(abs(r["time_ratio"] - 1) <= 0.10 for r in fitted)
 
 
 @pytest.mark.slow

@@ -113,12 +113,7 @@ def test_wrist_faults_hold_the_reference_and_following_resumes() -> None:
     assert jump["time_to_safe_s"] < 0.1  # the detection's own latency (60 ms) and a frame
     assert dropout["time_to_safe_s"] <= 0.25 + 1 / 30 + 1e-3
     assert dropout["peak_tcp_speed_mps"] < 0.5
-    if not data["success"]:
-        # Known (issue #28): the wrist method's last centimetres at its 50 N/m following
-        # stiffness hang on a few newtons; with the joint integral and 500 Hz hands this
-        # trial ends 18 mm off and never settles (with either alone it settles in
-        # 11.9-14.2 s). Each fault above still reached its safe state in time.
-        pytest.xfail(f"wrist end phase: {data['failure_reason']}")
+    assert data["success"], data["failure_reason"]  # following resumed and placed the ply
 
 
 @pytest.mark.slow

@@ -169,6 +169,11 @@ def _speech_args(p: argparse.ArgumentParser) -> None:
     add_noise_suppression_arg(p, help_prefix="audio: ")
 
 
+def _jobs_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
+                   help="parallel processes, >= 1 (default 2)")
+
+
 def _ply_timestep_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ply-timestep", type=POSITIVE_S, default=None, metavar="S",
                    help="step the ply's world at this period against the arm's 1 ms (co-"
@@ -203,8 +208,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
     e.add_argument("--reps", type=POSITIVE_INT, default=3, metavar="N",
                    help="trials of each method and scene, >= 1 (default 3)")
-    e.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
-                   help="parallel processes, >= 1 (default 2)")
+    _jobs_arg(e)
     e.add_argument("--out", default="results", metavar="DIR",
                    help="output folder of the report, its tables and figures (default results/)")
     e.add_argument("--seed", type=SEED, default=0, help="the first trial's seed, >= 0 (default 0)")
@@ -229,8 +233,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the YAML file of fitted values to write (`operator:` section)")
     c.add_argument("--seed", type=SEED, default=None,
                    help="the experiment's seed whose trials are fitted (default: the spec's)")
-    c.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
-                   help="parallel processes, >= 1 (default 2)")
+    _jobs_arg(c)
     c.add_argument("--spec", default=None, metavar="FILE.yaml",
                    help="what to fit (default: the packaged config/calibration.yaml)")
     c.add_argument("--json", action="store_true",
@@ -246,7 +249,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="output folder (default results/)")
     v.add_argument("--scene", default="no_obstacle", choices=SCENES)
     v.add_argument("--seed", type=SEED, default=0, help="the experiment seed, >= 0 (default 0)")
-    v.add_argument("--jobs", type=POSITIVE_INT, default=2, metavar="N",
-                   help="parallel processes, >= 1 (default 2)")
+    _jobs_arg(v)
     v.add_argument("--json", action="store_true", help="print sensitivity.json's object")
     v.set_defaults(func=_sensitivity)
