@@ -82,10 +82,11 @@ def test_voice_steps_end_within_their_tolerance_through_the_physics(
     assert main(["trial", "--method", "voice", "--scene", "no_obstacle", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     # Each step ends within 2 mm (the joint controller's integral holds the ply's pull),
-    # none waits out the 15 s timeout: 15 steps, 34 s (the paper: 64.7 s).
+    # none waits out the 15 s timeout: 15 steps in 64.7 s, the paper's 64.7 s, which the
+    # operator's decision time is fitted to; one timeout would add 15 s.
     assert out["steps_timed_out"] == 0
     assert len(out["step_residuals_mm"]) >= 10 and max(out["step_residuals_mm"]) <= 2.0
-    assert out["time_s"] < 45.0
+    assert abs(out["time_s"] / 64.7 - 1.0) < 0.10
 
 
 def test_one_strategy_per_method_in_the_papers_order() -> None:

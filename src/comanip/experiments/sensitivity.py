@@ -113,7 +113,7 @@ def _plot(path: Path, data: dict[str, Any], spec: CalibrationSpec) -> None:
     params = list(spec.parameters)
     fig = Figure(figsize=(3.2 * len(params), 3.6), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(params), sharey=True)
+    axes = fig.subplots(1, len(params), sharey=True, squeeze=False)[0]
     base = data["baseline_s"]
     for ax, p in zip(axes, params, strict=True):
         name = p.name
