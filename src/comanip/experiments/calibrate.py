@@ -130,8 +130,7 @@ def _loss(times: Mapping[str, Sequence[float]], method: str, paper: PaperTable) 
 
 def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | None = None,
               jobs: int = 2, seed: int | None = None,
-              progress: Callable[[Evaluation], None] | None = None,
-              executor: Executor | None = None) -> Calibration:
+              progress: Callable[[Evaluation], None] | None = None) -> Calibration:
     """Fit spec's parameters, in order, to the paper's times on the scenes `cells`."""
     spec = spec or load_calibration_spec()
     for scene in cells:
@@ -144,9 +143,7 @@ def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | N
     seed = spec.seed if seed is None else seed
     paper = load_paper_table()
     result = Calibration(tuple(cells), seed)
-    own = executor is None
-    pool = executor or ProcessPoolExecutor(max_workers=jobs)
-    try:
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
         for p in spec.parameters:
             specs = trial_specs([p.method], list(cells), spec.reps, seed)
             cache: dict[float, float] = {}
@@ -163,15 +160,11 @@ def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | N
                         progress(evaluation)
                 return cache[value]
 
-            found = minimize_scalar(loss, bounds=(p.lo, p.hi), method="bounded",
-                                    options={"xatol": spec.xatol * (p.hi - p.lo),
-                                             "maxiter": spec.maxiter})
+            minimize_scalar(loss, bounds=(p.lo, p.hi), method="bounded",
+                            options={"xatol": spec.xatol * (p.hi - p.lo),
+                                     "maxiter": spec.maxiter})
             # The best value evaluated (the search's last point may not be it).
             result.values[p.name] = min(cache, key=lambda v: (cache[v], v))
-            del found
-    finally:
-        if own:
-            pool.shutdown()
     return result
 
 
