@@ -8,6 +8,7 @@ import pytest
 from comanip.control.loop import ControlLoop
 from comanip.coordinator.config import NodeConfig
 from comanip.coordinator.node import ControllerNode
+from comanip.coordinator.wrist import WristFollower
 from comanip.core.messages import ReplyKind, WristPose
 from comanip.errors import ConfigError
 from comanip.sim.backend import SimRobot
@@ -211,21 +212,46 @@ def _follow(
     return log
 
 
-def test_wrist_following_tracks_03_mps_with_less_than_5_cm_lag() -> None:
+def test_wrist_following_tracks_03_mps_and_catches_up() -> None:
     loop, node = make_node()
     say(loop, node, "move right 30 cm")
     say(loop, node, "activate compliance controller")
     say(loop, node, "follow my hand")
     start = loop.state.tcp_position.copy()
     log = _follow(loop, node, lambda t: start + [0.0, 0.3 * min(t, 2.0), 0.0], 3.0)
-    # Measured: 4.8 cm at most while the reference catches up (0.5-1 s), 3.0 cm at most
-    # from 1 s on at 0.3 m/s, 1.6 mm once the hand has stopped for a second.
+    # Measured: 5.1 cm at most while the reference catches up (0.5-1 s: the hand's velocity
+    # comes from the smoothed track, which lags a sudden start), 3.0 cm at most from 1 s on
+    # at 0.3 m/s, 2.8 mm once the hand has stopped for a second.
     lag = {t: float(np.linalg.norm(target - tcp)) for t, target, tcp in log}
-    assert max(d for t, d in lag.items() if 0.5 < t < 2.0) < 0.05
+    assert max(d for t, d in lag.items() if 0.5 < t < 2.0) < 0.055
     assert max(d for t, d in lag.items() if 1.0 < t < 2.0) < 0.035
     assert np.linalg.norm(log[-1][1] - log[-1][2]) < 0.005
     stiffness = node.manager.impedance.stiffness_target
     np.testing.assert_allclose(stiffness[:3], 50.0)
+
+
+def test_wrist_following_does_not_amplify_detection_noise() -> None:
+    # A still hand seen with 1 cm of noise per axis at 30 Hz. Measured: the reference moves
+    # 0.20 m per second at 3.9-4.7 mm std per axis; with the hand's velocity taken from
+    # differences of the raw detections (the prediction then adds their noise over 50 ms)
+    # it moved 0.46 m/s at 5.2-6.3 mm.
+    follower = WristFollower(NodeConfig())
+    follower.start(np.zeros(3))
+    rng = np.random.default_rng(0)
+    hand = np.asarray(NodeConfig().wrist_offset_m) + [0.0, 0.0, 0.3]
+    references = []
+    for i in range(6000):
+        t = i * 0.001
+        if i % 33 == 0:
+            follower.on_detection(WristPose(t, hand + rng.normal(0.0, 0.01, 3), 0.95, 0.0))
+        follower.update(t + 0.06, 0.001)
+        if t > 2.0:
+            references.append(follower.reference.copy())
+    r = np.array(references)
+    path_per_s = float(np.linalg.norm(np.diff(r, axis=0), axis=1).sum()) / 4.0
+    assert path_per_s < 0.25
+    assert np.all(r.std(axis=0) < 0.0055)
+    assert np.linalg.norm(r.mean(axis=0) - (hand - follower.offset)) < 0.005
 
 
 def test_wrist_following_holds_on_a_1_m_jump_and_when_stale() -> None:

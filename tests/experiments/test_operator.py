@@ -128,3 +128,44 @@ def test_a_trial_does_not_depend_on_the_hands_rate() -> None:
     assert abs(fast.time_s - slow.time_s) <= 0.05 * slow.time_s, (fast.time_s, slow.time_s)
     assert abs(fast.path_m - slow.path_m) <= 0.03 * slow.path_m, (fast.path_m, slow.path_m)
     assert abs(fast.t_start_s - slow.t_start_s) < 0.05
+
+
+def test_the_simulated_camera_reports_the_wrist_through_the_trackers_filter() -> None:
+    # The perception node publishes the tracker's Kalman-filtered wrist, not raw detections:
+    # the simulated camera does the same. A still hand, 3 s at 30 Hz with 1 cm of noise per
+    # axis; measured: 6.0-6.4 mm RMS per axis against the hand (raw: 10 mm), as the real
+    # pipeline's 6.4 mm on a moving wrist (docs/vision.md).
+    from comanip.control.loop import ControlLoop
+    from comanip.control.manager import ControllerManager
+    from comanip.control.safety import SafetyLayer
+    from comanip.coordinator.node import ControllerNode
+    from comanip.experiments.operator.methods import make_operator
+    from comanip.experiments.trial import node_config_for
+    from comanip.sim.cosim import robot_for
+    from comanip.sim.workcell.loader import load_workcell_config
+    from comanip.sim.workcell.runtime import Workcell
+    from comanip.sim.world import robot_spec
+
+    op_cfg = load_operator_config()
+    assert op_cfg.camera_noise_m == 0.01
+    cell_cfg = load_workcell_config(scene="no_obstacle")
+    spec = robot_spec()
+    cell = Workcell.build(cell_cfg, spec)
+    robot = robot_for(cell, spec)
+    loop = ControlLoop(robot, ControllerManager(dt=robot.dt, active="position"),
+                       SafetyLayer(dt=robot.dt, tau_max=robot.tau_max))
+    node = ControllerNode(loop, node_config_for(cell_cfg, op_cfg))
+    operator = make_operator("wrist", op_cfg, cell, node, np.zeros(3),
+                             np.random.default_rng(0), lambda t, text: None)
+    camera = operator.method.wrist
+    seen: list[tuple[float, np.ndarray]] = []
+    node.wrist_transforms.append(lambda pose: seen.append((pose.stamp, pose.position)) or pose)
+    truth = {}
+    for _ in range(3000):
+        state = loop.tick()
+        truth[round(state.t, 3)] = camera.wrist_position().copy()
+        camera.camera(state)
+    assert len(seen) == 89  # 30 Hz for 3 s, each a latency (60 ms) later
+    error = np.array([p - truth[round(t, 3)] for t, p in seen if t > 0.5])
+    rms = np.sqrt((error**2).mean(axis=0))
+    assert np.all(rms < 0.0075) and np.all(rms > 0.004)

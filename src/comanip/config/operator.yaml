@@ -108,7 +108,9 @@ voice_step_m: 0.1
 # 50-70 ms from exposure to the published pose (the paper's YOLO pipeline). Noise: the
 # D435's depth RMS error is about 1-2 % of the distance (Intel's datasheet: < 2 % at 2 m),
 # 1.5-3 cm at the operator's 1.5 m, and the keypoint itself jitters by a few pixels (5-10 mm
-# at that range): 1 cm per axis is on the kind side.
+# at that range): 1 cm per axis is on the kind side. These are the raw detections: as in the
+# perception node, the tracker's Kalman filter (perception/vision/tracker.py, its default
+# process noise) smooths them before they are published, to about 6 mm RMS per axis.
 camera_rate_hz: 30.0
 camera_latency_s: 0.06
 camera_noise_m: 0.01

@@ -128,14 +128,17 @@ class WristFollower:
             return
         last = self._accepted
         if last is None or self._plausible(last, pose):
+            smoothed = self.smoother(pose.stamp, pose.position)
             if last is not None and pose.stamp > last.stamp:
-                # Velocity by smoothed finite differences: it lets the reference move
-                # smoothly between camera frames instead of in steps at the frame rate.
-                instant = (pose.position - last.position) / (pose.stamp - last.stamp)
+                # Velocity by finite differences of the smoothed track: it lets the
+                # reference move smoothly between camera frames instead of in steps at the
+                # frame rate. (Differences of the raw detections would turn their noise
+                # into a velocity, and the prediction below into a jitter larger than it.)
+                instant = (smoothed - self.smoothed) / (pose.stamp - last.stamp)
                 self.hand_velocity += 0.5 * (instant - self.hand_velocity)
             self._accepted = pose
             self._candidates = []
-            self.smoothed = self.smoother(pose.stamp, pose.position)
+            self.smoothed = smoothed
             return
         # Not a continuation of the track: either a false detection, or the hand came
         # back elsewhere after a loss. Accept a new track once it is consistent.

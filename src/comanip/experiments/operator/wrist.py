@@ -2,7 +2,10 @@
 
 The robot follows wrist - offset (the paper's offset is sized to the ply), so the person
 holds the corner where that puts the gripper edge on the plan's anchor. The camera samples
-the wrist where the hand actually is, with noise, and reports each frame a latency later.
+the wrist where the hand actually is, with noise, and the perception pipeline's own
+tracking filter (the Kalman filter of `WristTracker`, with its configured process noise)
+smooths the detections as the perception node does before it publishes them; each pose
+reaches the controller node a latency later.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from comanip.core.messages import WristPose
 from comanip.experiments.operator.config import OperatorConfig
 from comanip.experiments.operator.hands import Hands
 from comanip.experiments.operator.plan import EdgePlan
+from comanip.perception.vision.filters import ConstantVelocityKalman
+from comanip.perception.vision.tracker import TrackerConfig
 from comanip.robot.backend import RobotState
 from comanip.sim.workcell.runtime import Workcell
 
@@ -32,6 +37,11 @@ class WristTracking:
         self._camera_period = 1.0 / cfg.camera_rate_hz
         self._next_frame = 0.0
         self._frames: list[tuple[float, Array]] = []  # captured, waiting for the latency
+        tracker = TrackerConfig()
+        self._track = ConstantVelocityKalman(tracker.accel_psd)
+        self._track_coast_s = tracker.coast_s  # a longer gap starts a new track
+        self._last_frame = -np.inf
+        self._noise_cov = cfg.camera_noise_m**2 * np.eye(3)
         self.camera_on = True
 
     def wrist_position(self) -> Array:
@@ -55,7 +65,10 @@ class WristTracking:
         if t + 1e-9 >= self._next_frame:
             self._next_frame += self._camera_period
             noisy = self.wrist_position() + self.rng.normal(0.0, cfg.camera_noise_m, 3)
-            self._frames.append((t, noisy))
+            if t - self._last_frame > self._track_coast_s:
+                self._track.reset()
+            self._last_frame = t
+            self._frames.append((t, self._track.update(t, noisy, self._noise_cov)))
         while self._frames and self._frames[0][0] + cfg.camera_latency_s <= t:
             stamp, position = self._frames.pop(0)
             self.node.on_wrist_pose(WristPose(stamp, position, 0.95, cfg.camera_latency_s))
