@@ -9,6 +9,8 @@ import pytest
 
 from comanip.experiments.metrics import (
     DISTANCES_M,
+    SETTLE_HOLD_S,
+    SPEED_WINDOW_S,
     TrialMetrics,
     aggregate,
     compute_trial_metrics,
@@ -16,6 +18,7 @@ from comanip.experiments.metrics import (
     force_stats,
     path_length,
     settle_time,
+    settled_by_end,
     tcp_speed,
     time_to_within,
 )
@@ -263,3 +266,31 @@ def test_a_slow_creep_before_the_move_is_not_its_start() -> None:
     tcp = START + np.outer(creep + move, [1.0, 0.0, 0.0])
     assert first_motion_time(T, tcp) == pytest.approx(3.95, abs=0.05)
     assert first_motion_time(T, START + np.outer(creep, [1.0, 0.0, 0.0])) is None  # 15 mm
+
+
+def test_the_live_settle_check_agrees_with_the_metrics() -> None:
+    # The trial checks every 0.1 s whether the TCP has settled, on the last 3 s. There the
+    # first speeds are taken over a shortened window: a TCP jittering at 1.5 cm/s that
+    # holds still for 0.43 s looks settled from where the tail begins, but not in the whole
+    # record, which the metrics test (a wrist trial ended "settled" and then failed so).
+    t = np.arange(0.0, 6.0, 0.01)
+    x, pos, sign = np.zeros_like(t), 0.0, 1.0
+    for i in range(1, t.size):
+        if not 3.02 <= t[i] < 3.45:
+            pos += sign * 0.015 * 0.01
+            sign = -sign if abs(pos) > 0.006 else sign
+        x[i] = pos
+    tcp = np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])
+    goal, tail = np.zeros(3), 300
+    tail_alone = []
+    for end in range(tail, t.size, 10):
+        start = settle_time(t[end - tail:end], tcp[end - tail:end], goal)
+        if start is not None and t[end - 1] >= start + SETTLE_HOLD_S + SPEED_WINDOW_S:
+            tail_alone.append(end)
+        assert not settled_by_end(list(t[:end]), list(tcp[:end]), goal, tail)
+    assert tail_alone  # the case the check must not fall for arises here
+    assert settle_time(t, tcp, goal) is None
+    still = tcp.copy()
+    still[400:] = still[400]  # holds from 4.0 s: settled once the window is complete
+    assert not settled_by_end(list(t[:460]), list(still[:460]), goal, tail)
+    assert settled_by_end(list(t[:480]), list(still[:480]), goal, tail)

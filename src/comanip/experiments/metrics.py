@@ -137,6 +137,24 @@ def settle_time(
     return None
 
 
+def settled_by_end(t: Sequence[float], tcp: Sequence[ArrayLike], goal: ArrayLike,
+                   tail: int) -> bool:
+    """Whether a growing record has settled at the goal, as `settle_time` on the whole record
+    says, with its hold window and speeds complete; only the last `tail` samples are looked
+    at unless the whole record must decide (a live check, run every few ticks)."""
+    if len(t) < 3:
+        return False
+    tt = np.array(t[-tail:])
+    start = settle_time(tt, np.array(tcp[-tail:]), goal)
+    if start is None or tt[-1] < start + SETTLE_HOLD_S + SPEED_WINDOW_S:
+        return False
+    if start < tt[0] + SPEED_WINDOW_S / 2:
+        # The run begins where the tail does, whose first speeds are taken over a shortened
+        # span (they can be slow only there): the whole record decides.
+        return settle_time(np.array(t), np.array(tcp), goal) is not None
+    return True
+
+
 def path_length(
     tcp: ArrayLike, t: ArrayLike, t0: float, t1: float, deadband_m: float = 0.0
 ) -> float:

@@ -32,12 +32,10 @@ from comanip.experiments.faults import (
 )
 from comanip.experiments.metrics import (
     METHODS,
-    SETTLE_HOLD_S,
     SETTLE_RADIUS_M,
-    SPEED_WINDOW_S,
     TrialMetrics,
     compute_trial_metrics,
-    settle_time,
+    settled_by_end,
 )
 from comanip.experiments.operator.config import OperatorConfig, load_operator_config
 from comanip.experiments.operator.methods import make_operator
@@ -148,13 +146,9 @@ class _Recorder:
         self._in_contact = touching
 
     def settled(self, goal: np.ndarray) -> bool:
-        """The metrics' own settle test on the last seconds, once its window is complete."""
-        n = round(3.0 / (SAMPLE_PERIOD_TICKS * self.robot.dt))
-        if len(self.t) < 3:
-            return False
-        t = np.array(self.t[-n:])
-        start = settle_time(t, np.array(self.tcp[-n:]), goal)
-        return start is not None and t[-1] >= start + SETTLE_HOLD_S + SPEED_WINDOW_S
+        """The metrics' own settle test, once its window is complete (the last 3 s first)."""
+        return settled_by_end(self.t, self.tcp, goal,
+                              round(3.0 / (SAMPLE_PERIOD_TICKS * self.robot.dt)))
 
 
 def run_trial(method: str, scene: str, seed: int = 0, *,
