@@ -86,17 +86,20 @@ def test_bad_calibrate_requests_exit_2_before_running(tmp_path: Path,
 @pytest.mark.slow
 def test_a_short_fit_finds_the_best_value_it_ran_and_its_file_configures_a_trial(
         tmp_path: Path) -> None:
-    # Compliance, the quickest method, one trial per evaluation, three evaluations.
-    spec = CalibrationSpec(seed=0, reps=1, xatol=0.3, maxiter=3,
-                           parameters=(dataclasses.replace(
-                               load_calibration_spec().parameter("pull_speed_mps")),))
+    # Compliance, the quickest method, one trial per evaluation: the range's two ends, which
+    # bracket the paper's 25.3 s, and one step of the root-find between them.
+    pull = load_calibration_spec().parameter("pull_speed_mps")
+    spec = CalibrationSpec(seed=0, reps=1, xatol=0.3, maxiter=1, parameters=(pull,))
     result = calibrate(["no_obstacle"], spec, jobs=1)
     runs = result.evaluations
-    assert 2 <= len(runs) <= 3 and len({e.value for e in runs}) == len(runs)
+    assert 3 <= len(runs) <= 4 and len({e.value for e in runs}) == len(runs)
+    assert [e.value for e in runs[:2]] == [pull.lo, pull.hi]
+    assert runs[0].residual > 0.0 > runs[1].residual  # slower than the paper, then faster
     value = result.values["pull_speed_mps"]
     best = result.best("pull_speed_mps")
-    assert best.loss == min(e.loss for e in runs) and 0.05 <= value <= 0.3
+    assert best.loss == min(e.loss for e in runs) and pull.lo < value < pull.hi
     assert value == round(value, 3)
+    assert best.loss == pytest.approx(best.residual**2)
     # Slower pulling is a slower trial: the search sees the pace it fits.
     ordered = sorted(runs, key=lambda e: e.value)
     assert ordered[0].times_s["no_obstacle"][0] > ordered[-1].times_s["no_obstacle"][0]
@@ -112,3 +115,10 @@ def test_a_short_fit_finds_the_best_value_it_ran_and_its_file_configures_a_trial
     cell = yaml.safe_load(path.read_text())["calibration"]["fitted_cells"]
     paper = load_paper_table()[("compliance", "no_obstacle")][0]
     assert cell["compliance/no_obstacle"]["paper_s"] == paper
+    # A range whose ends are both faster than the paper's person: no root, the nearer end.
+    fast = dataclasses.replace(pull, lo=0.2)
+    spec = CalibrationSpec(seed=0, reps=1, xatol=0.3, maxiter=1, parameters=(fast,))
+    result = calibrate(["no_obstacle"], spec, jobs=1)
+    assert [e.value for e in result.evaluations] == [0.2, 0.3]
+    assert all(e.residual < 0.0 for e in result.evaluations)
+    assert result.values["pull_speed_mps"] == 0.2

@@ -72,3 +72,13 @@ def test_rows_give_ratios_intervals_and_bands_per_role() -> None:
     assert "Fitted cells inside both bands: 1 of 1." in text
     assert "Held out cells inside both bands: 0 of 2." in text
     assert "No calibration is on record" in "\n".join(validation_lines([], None))
+
+
+def test_the_section_rounds_a_ratio_once_as_table_i_does() -> None:
+    # 64.66 s against the paper's 60.7 s is 1.0652: Table I says 1.07, and so must this
+    # section (rounded to 3 digits first, then to 2, it read 1.06).
+    trials = [_trial("voice", "obstacle", s, 64.66, 1.37) for s in range(3)]
+    rows = validation_rows(trials, PAPER, CALIBRATION)
+    assert rows[0]["time_ratio"] == pytest.approx(64.66 / 60.7)
+    line = next(x for x in validation_lines(rows, CALIBRATION) if x.startswith("| voice"))
+    assert "| 1.07 [1.07, 1.07] | yes |" in line

@@ -5,13 +5,13 @@
 #
 # One parameter per method, fitted in this order on that method's trials, each given the
 # values fitted before it (`acts_on`: every method whose pace the parameter sets):
-# a 1-D bounded search (scipy.optimize.minimize_scalar, method "bounded") of the squared
-# log ratio of the method's mean trial time to the paper's. Predefined has none: the robot
-# sets its pace.
+# the value at which the method's mean trial time is the paper's, a root of their log
+# ratio found by scipy.optimize.brentq between the range's ends (where the ends do not
+# bracket the paper's time, the nearer end). Predefined has none: the robot sets its pace.
 seed: 0          # the experiment's seed: the fit runs the experiment's own trials
 reps: 2          # trials per evaluation (different seeds), run in parallel
 xatol: 0.02      # the search stops within this fraction of the range
-maxiter: 12      # evaluations per parameter at most
+maxiter: 12      # iterations of the search per parameter at most (after its two ends)
 parameters:
   # After a step ends, the person looks at the ply, judges the remaining error and chooses
   # the next voice command. Choosing one of N alternatives takes 0.2 + 0.15 log2(N + 1) s

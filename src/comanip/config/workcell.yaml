@@ -89,13 +89,13 @@ physics:
   # The ply's world steps at this period, the arm, controller and gripper at `timestep` in a
   # world of their own, coupled through the grip's forces (sim/cosim.py); 0.001: one world.
   # A ply step costs the same at 1 and 2 ms (its stiffness matrix is rebuilt every step), so
-  # 0.002 steps a trial at 1.34-1.62x real time instead of 0.9-1.0x, with the same forces
+  # 0.002 steps a trial at 1.5-1.9x real time instead of 1.1-1.5x, with the same forces
   # to 5 % (tests/sim/test_cosim.py). The holds' time constant is at least 5 ply steps
   # (sim/workcell/holds.py, HOLD_MIN_STEPS: 0.01 s at 2 ms), their solimp raised to keep
   # the same give at rest; at 0.005 s the sheet of a wrist trial buckled up under the
-  # gripper. With that, every method x scene cell settles at 2 ms (seed 0) within 0.7 s of
-  # one world, but compliance (18.2 s against 15.5 and 16.8 s). One world stays the
-  # default until a whole experiment has been run both ways.
+  # gripper. With that, every method x scene cell settles at 2 ms, most within 5 % of one
+  # world's time and 3 % of its path, but not all (docs/performance.md): one world stays
+  # the default.
   ply_timestep: 0.001
   # integrator is always "discrete" (elastic2d is refused by implicit/implicitfast); PGS and
   # noslip are refused with a discrete flex. Chosen from benchmarks/workcell.py.

@@ -1,12 +1,18 @@
 """`comanip calibrate`: fit the operator parameters that set each method's pace to the
 paper's Table I times on some cells (the no-obstacle scene), within human ranges.
 
-The fit (config/calibration.yaml) is one bounded 1-D search per parameter, in the file's
-order, each over the trials of the one method it paces and given the values fitted before
-it: the squared log ratio of the method's mean trial time to the paper's, minimised by
-scipy.optimize.minimize_scalar (method "bounded"). Every evaluation runs the experiment's
-own trials (its seeds), so a fit is deterministic for a seed on one machine; a candidate is
-rounded to 3 digits before it is run, so the value shipped is one that was evaluated.
+The fit (config/calibration.yaml) is one 1-D search per parameter, in the file's order,
+each over the trials of the one method it paces and given the values fitted before it: the
+value at which the method's mean trial time is the paper's, the root of the log ratio
+found by scipy.optimize.brentq between the range's ends. Where the ends do not bracket the
+paper's time, the paper's person was slower (or faster) than the range allows and the
+nearer end is taken. A root-find keeps a sign change in its bracket, so trial-to-trial
+noise in the times cannot trap it in a local minimum of the squared ratio, as a bounded
+minimisation was (a wrist fit stopped at 19 s where the range's end gave the paper's 34 s).
+The value shipped is the evaluated one with the smallest squared log ratio. Every
+evaluation runs the experiment's own trials (its seeds), so a fit is deterministic for a
+seed on one machine; a candidate is rounded to 3 digits before it is run, so the value
+shipped is one that was evaluated.
 """
 
 from __future__ import annotations
@@ -106,6 +112,7 @@ class Evaluation:
     times_s: dict[str, list[float]]  # scene -> trial times (a failed trial: the time limit)
     failed: int
     loss: float
+    residual: float  # signed: the sum over scenes of log(simulated / paper)
 
 
 @dataclass
@@ -123,9 +130,10 @@ class Calibration:
                     if e.parameter == name and e.value == self.values[name])
 
 
-def _loss(times: Mapping[str, Sequence[float]], method: str, paper: PaperTable) -> float:
-    return sum(math.log((sum(ts) / len(ts)) / paper[(method, scene)][0]) ** 2
-               for scene, ts in times.items())
+def _log_ratios(times: Mapping[str, Sequence[float]], method: str, paper: PaperTable
+                ) -> list[float]:
+    return [math.log((sum(ts) / len(ts)) / paper[(method, scene)][0])
+            for scene, ts in times.items()]
 
 
 def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | None = None,
@@ -138,7 +146,7 @@ def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | N
             raise ExperimentError(f"unknown cell scene {scene!r}; known: {list(SCENES)}")
     if jobs < 1:
         raise ExperimentError(f"--jobs must be >= 1, got {jobs}")
-    from scipy.optimize import minimize_scalar
+    from scipy.optimize import brentq
 
     seed = spec.seed if seed is None else seed
     paper = load_paper_table()
@@ -146,25 +154,26 @@ def calibrate(cells: Sequence[str] = ("no_obstacle",), spec: CalibrationSpec | N
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for p in spec.parameters:
             specs = trial_specs([p.method], list(cells), spec.reps, seed)
-            cache: dict[float, float] = {}
+            cache: dict[float, Evaluation] = {}
 
-            def loss(x: float, p: FitParameter = p, specs: list[TrialSpec] = specs,
-                     cache: dict[float, float] = cache) -> float:
+            def residual(x: float, p: FitParameter = p, specs: list[TrialSpec] = specs,
+                         cache: dict[float, Evaluation] = cache) -> float:
                 value = round(float(x), DIGITS)
                 if value not in cache:
                     evaluation = _evaluate(pool, specs, {**result.values, p.name: value},
                                            p, value, paper)
                     result.evaluations.append(evaluation)
-                    cache[value] = evaluation.loss
+                    cache[value] = evaluation
                     if progress:
                         progress(evaluation)
-                return cache[value]
+                return cache[value].residual
 
-            minimize_scalar(loss, bounds=(p.lo, p.hi), method="bounded",
-                            options={"xatol": spec.xatol * (p.hi - p.lo),
-                                     "maxiter": spec.maxiter})
-            # The best value evaluated (the search's last point may not be it).
-            result.values[p.name] = min(cache, key=lambda v: (cache[v], v))
+            if residual(p.lo) * residual(p.hi) < 0.0:
+                brentq(residual, p.lo, p.hi, xtol=spec.xatol * (p.hi - p.lo),
+                       maxiter=spec.maxiter, full_output=True, disp=False)
+            # The best value evaluated (the search's last point may not be it; with no root
+            # in the range, the nearer end).
+            result.values[p.name] = min(cache, key=lambda v: (cache[v].loss, v))
     return result
 
 
@@ -180,7 +189,8 @@ def _evaluate(pool: Executor, specs: Sequence[TrialSpec], values: Mapping[str, f
         if not m.success or m.time_s is None:
             failed += 1
         times.setdefault(spec.scene, []).append(m.time_s if m.success and m.time_s else limit)
-    return Evaluation(p.name, value, times, failed, _loss(times, p.method, paper))
+    ratios = _log_ratios(times, p.method, paper)
+    return Evaluation(p.name, value, times, failed, sum(r * r for r in ratios), sum(ratios))
 
 
 def fitted_yaml(result: Calibration, spec: CalibrationSpec, command: str) -> str:

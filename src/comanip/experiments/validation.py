@@ -68,8 +68,9 @@ def validation_rows(metrics: Sequence[TrialMetrics], paper: PaperTable,
                 continue
             ratio = float(np.mean(values)) / ref
             lo, hi = bootstrap_interval(values)
-            row.update({f"{what}_ratio": round(ratio, 3),
-                        f"{what}_interval": [round(lo / ref, 3), round(hi / ref, 3)],
+            # Unrounded: the report rounds once, as Table I does (a ratio rounded to 3
+            # digits here and to 2 there read 1.06 where Table I said 1.07).
+            row.update({f"{what}_ratio": ratio, f"{what}_interval": [lo / ref, hi / ref],
                         f"{what}_in_band": bool(abs(ratio - 1.0) <= band)})
         rows.append(row)
     return rows
