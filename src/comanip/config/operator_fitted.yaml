@@ -2,13 +2,13 @@
 # Table I times (their ranges and sources: comanip/config/calibration.yaml).
 # Use it with `comanip experiment --config FILE`.
 calibration:
-  command: comanip calibrate --cells no_obstacle --out /tmp/fit_full.yaml --jobs 2
+  command: comanip calibrate --cells no_obstacle --out /tmp/fit_ow.yaml --jobs 2
   date: '2026-12-24'
   seed: 0
   cells:
   - no_obstacle
   reps: 2
-  evaluations: 33
+  evaluations: 13
   ranges:
     decision_s:
     - 0.6
@@ -24,23 +24,23 @@ calibration:
     - 0.3
   fitted_cells:
     voice/no_obstacle:
-      time_s: 64.63
+      time_s: 64.8
       paper_s: 64.7
-      ratio: 0.999
+      ratio: 1.002
     wrist/no_obstacle:
-      time_s: 33.77
+      time_s: 33.3
       paper_s: 33.6
-      ratio: 1.005
+      ratio: 0.991
     hybrid/no_obstacle:
-      time_s: 35.26
+      time_s: 31.58
       paper_s: 36.2
-      ratio: 0.974
+      ratio: 0.873
     compliance/no_obstacle:
-      time_s: 25.1
+      time_s: 24.58
       paper_s: 25.3
-      ratio: 0.992
+      ratio: 0.971
 operator:
-  decision_s: 2.177
-  wrist_speed_mps: 0.034
-  reposition_s: 5.941
-  pull_speed_mps: 0.07
+  decision_s: 2.183
+  wrist_speed_mps: 0.03
+  reposition_s: 1.5
+  pull_speed_mps: 0.055
