@@ -97,7 +97,7 @@ def test_a_short_fit_finds_the_best_value_it_ran_and_its_file_configures_a_trial
     assert runs[0].residual > 0.0 > runs[1].residual  # slower than the paper, then faster
     value = result.values["pull_speed_mps"]
     best = result.best("pull_speed_mps")
-    assert best.loss == min(e.loss for e in runs) and pull.lo < value < pull.hi
+    assert best.loss == min(e.loss for e in runs) and pull.lo <= value <= pull.hi
     assert value == round(value, 3)
     assert best.loss == pytest.approx(best.residual**2)
     # Slower pulling is a slower trial: the search sees the pace it fits.

@@ -28,25 +28,23 @@ def test_every_trial_succeeds(experiment: dict[str, Any]) -> None:
 
 
 # The paper's orderings that the simulation reproduces in every scene from a single
-# repetition (seed 0's trials). The report checks all 14; two do not hold here: "voice path
-# longest" (the wrist-following methods' paths are 1.3-1.5x the paper's: at the fitted
-# 3.4 cm/s the robot wanders on the camera's noise; see docs/experiment.md's known limits),
-# and "wrist lowest mean force" with the obstacle, where one trial's catches on the bar
-# decide between wrist and hybrid (1.90 against 1.85 N for seed 0).
+# repetition (seed 0's trials). The report checks all 14; one does not hold here: "wrist
+# lowest mean force" with the obstacle, where one trial's catches on the bar decide between
+# wrist and hybrid (2.03 against 1.94 N for seed 0; the 3-repetition reference run has it).
 REQUIRED = (
     "predefined fastest",
     "voice slowest",
     "compliance faster than wrist",
     "predefined path shortest",
+    "voice path longest",
     "compliance highest mean force",
 )
 # Held-out (obstacle) cells whose time and path ratios against the paper one repetition
-# puts inside the calibration's held-out bands (time 20 %, path 15 %): the methods whose
-# trials spread little from seed to seed. Hybrid's time is bimodal (4 or 5 commands,
-# 29-42 s over seeds: seed 0 is 0.79x), and the wrist-following paths are long (above), so
-# those are checked in the 3-repetition reference run's report, not here.
-HELD_OUT_TIME = ("compliance", "voice", "wrist", "predefined")
-HELD_OUT_PATH = ("compliance", "voice", "predefined")
+# puts inside the calibration's held-out bands (time 20 %, path 15 %): every time (seed 0:
+# 0.83-1.07), every path but hybrid's (1.21: its wrist following carries the edge along
+# the planned lift and drop, where the paper's hybrid path was the second shortest).
+HELD_OUT_TIME = ("compliance", "voice", "wrist", "predefined", "hybrid")
+HELD_OUT_PATH = ("compliance", "voice", "wrist", "predefined")
 
 
 def _metrics(experiment: dict[str, Any]) -> list[Any]:
