@@ -173,8 +173,8 @@ def test_a_coupled_wrist_trial_settles_like_one_world() -> None:
                                  operator_config=short)
     one, two = results[0.001], results[0.002]
     assert one.metrics.success and two.metrics.success
-    # Within 5 % of the trial's time (35.5 s at the fitted wrist pace; 1.0 s apart) and
-    # 5 cm of its 1.5 m path.
+    # Within 5 % of the trial's time and 5 cm of its path (benchmarks/workcell.py --trials
+    # has both models' figures, docs/performance.md).
     assert abs(one.metrics.time_s - two.metrics.time_s) < 0.05 * one.metrics.time_s
     assert abs(one.metrics.path_m - two.metrics.path_m) < 0.05
 
