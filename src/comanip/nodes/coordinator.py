@@ -16,6 +16,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import json
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -157,6 +158,7 @@ class Coordinator:
         self.done: set[str] = set()
         self.release = InputRelease(by_time=clock == "sim")
         self.shutdown: Shutdown | None = None
+        self.interrupted = False  # Ctrl+C or SIGTERM: end the session at the next tick
         self._samples: dict[int, RobotStateSample] = {}
         self._newest = -1
         self._wall_timeout_s = wall_timeout_s
@@ -301,7 +303,7 @@ class Coordinator:
     def run(self, until_idle: bool = False, sync_timeout_s: float = 60.0) -> dict[str, Any]:
         """Tick until shutdown (or, with until_idle, until idle plus SETTLE_S); the summary."""
         settle_ticks = -1  # as `comanip console --script`: idle, then SETTLE_S more
-        while self.shutdown is None:
+        while self.shutdown is None and not self.interrupted:
             self.before_tick(sync_timeout_s)
             if until_idle:
                 if settle_ticks < 0 and self.idle:
@@ -356,15 +358,23 @@ def main(bus: ZenohBus, clock: str, sync: tuple[str, ...], until_idle: bool,
                                  "config": config})
         recorder.attach(local)
         NodeTap(local).attach(coordinator.loop, coordinator.node)
+    # Ctrl+C and SIGTERM end the loop between ticks. A KeyboardInterrupt raised wherever
+    # the main thread happens to be (inside the bus's locks, a library's call) could leave
+    # that half done, and the coordinator then hung after Ctrl+C (the franky-sim test: 1 in
+    # about 10 runs on a busy machine).
+    def interrupt(*_: object) -> None:
+        coordinator.interrupted = True
+
+    previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         summary = coordinator.run(until_idle, sync_timeout_s)
     except NodeLost as exc:
         coordinator.emit({"lost": str(exc), "t": round(coordinator.loop.time, 4)})
         print(f"comanip node coordinator: lost {exc}; the control process holds", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        summary = session_summary(coordinator.loop, coordinator.node)
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if recorder is not None:
             recorder.close(summary=session_summary(coordinator.loop, coordinator.node))
     coordinator.finish("coordinator finished")
