@@ -358,10 +358,9 @@ def main(bus: ZenohBus, clock: str, sync: tuple[str, ...], until_idle: bool,
                                  "config": config})
         recorder.attach(local)
         NodeTap(local).attach(coordinator.loop, coordinator.node)
-    # Ctrl+C and SIGTERM end the loop between ticks. A KeyboardInterrupt raised wherever
-    # the main thread happens to be (inside the bus's locks, a library's call) could leave
-    # that half done, and the coordinator then hung after Ctrl+C (the franky-sim test: 1 in
-    # about 10 runs on a busy machine).
+    # Ctrl+C and SIGTERM end the loop between ticks: a KeyboardInterrupt raised wherever
+    # the main thread happens to be (inside the bus's locks, a library's call) can leave
+    # that half done (the coordinator of the franky-sim test once hung after Ctrl+C).
     def interrupt(*_: object) -> None:
         coordinator.interrupted = True
 

@@ -39,7 +39,8 @@ class WristTracking:
         self._frames: list[tuple[float, Array]] = []  # captured, waiting for the latency
         tracker = TrackerConfig()
         self._track = ConstantVelocityKalman(tracker.accel_psd)
-        self._track_coast_s = tracker.coast_s  # a longer gap starts a new track
+        # A gap longer than this starts a new track, as WristTracker drops a lost one.
+        self._track_drop_s = tracker.drop_after_s
         self._last_frame = -np.inf
         self._noise_cov = cfg.camera_noise_m**2 * np.eye(3)
         self.camera_on = True
@@ -65,7 +66,7 @@ class WristTracking:
         if t + 1e-9 >= self._next_frame:
             self._next_frame += self._camera_period
             noisy = self.wrist_position() + self.rng.normal(0.0, cfg.camera_noise_m, 3)
-            if t - self._last_frame > self._track_coast_s:
+            if t - self._last_frame > self._track_drop_s:
                 self._track.reset()
             self._last_frame = t
             self._frames.append((t, self._track.update(t, noisy, self._noise_cov)))
